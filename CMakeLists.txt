@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.18)
+project(rangelib LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(RANGELIB_NATIVE "Optimize for the building machine (-march=native)" ON)
+option(RANGELIB_PYTHON "Build the pybind11 module" ON)
+option(RANGELIB_BENCHMARKS "Build the Google Benchmark microbenchmarks" OFF)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+
+add_library(rangelib STATIC
+  cpp/src/grid.cpp
+  cpp/src/edt.cpp
+  cpp/src/parallel.cpp
+)
+target_include_directories(rangelib PUBLIC cpp/include)
+target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)
+target_compile_options(rangelib PUBLIC -O3 -Wall -Wextra -Wpedantic)
+if(RANGELIB_NATIVE)
+  target_compile_options(rangelib PUBLIC -march=native)
+endif()
+
+if(RANGELIB_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_rangelib cpp/bindings/module.cpp)
+  target_link_libraries(_rangelib PRIVATE rangelib)
+  install(TARGETS _rangelib DESTINATION rangelib)
+endif()
+
+if(RANGELIB_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(rangelib_bench cpp/bench/bench_rangelib.cpp)
+  target_link_libraries(rangelib_bench PRIVATE rangelib benchmark::benchmark)
+endif()

@@ -1,0 +1,392 @@
+// Python bindings: argument checking and conversion only; the work is in the headers.
+#include "rangelib/batch.hpp"
+#include "rangelib/bresenham.hpp"
+#include "rangelib/ray_marching.hpp"
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <array>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+namespace py = pybind11;
+using namespace rangelib;
+
+namespace {
+
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+std::string shape_of(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+/// `obj` as a C-contiguous float64 array, if it holds real numbers (float or integer).
+DoubleArray real_array(const py::handle& obj, const char* name) {
+  py::array a = py::array::ensure(obj);
+  const char kind = a ? a.dtype().kind() : 'O';
+  if (kind != 'f' && kind != 'i' && kind != 'u')
+    throw py::type_error(std::string(name) + " must be an array of real numbers, got " +
+                         (a ? "dtype " + std::string(py::str(a.dtype())) : "a non-array"));
+  return DoubleArray::ensure(a);
+}
+
+DoubleArray poses_array(const py::handle& obj, const char* name = "poses") {
+  DoubleArray a = real_array(obj, name);
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    throw py::value_error(std::string(name) + " must have shape (N, 3) of (x, y, theta), got " +
+                          shape_of(a));
+  return a;
+}
+
+DoubleArray vector_array(const py::handle& obj, const char* name) {
+  DoubleArray a = real_array(obj, name);
+  if (a.ndim() != 1)
+    throw py::value_error(std::string(name) + " must have shape (K,), got " + shape_of(a));
+  return a;
+}
+
+int thread_count(int threads) {
+  if (threads < 0) throw py::value_error("threads must be >= 0 (0 = all cores), got " +
+                                         std::to_string(threads));
+  return threads;
+}
+
+/// Runs kernel(T* data) with the GIL released on `out` (float32 or float64, C-contiguous,
+/// writable, of exactly `shape`), or on a new float32 array when `out` is None.
+template <class Kernel>
+py::array with_output(const py::object& out, const std::vector<py::ssize_t>& shape,
+                      Kernel&& kernel) {
+  py::array result;
+  if (out.is_none()) {
+    result = py::array_t<float>(shape);
+  } else {
+    if (!py::isinstance<py::array>(out)) throw py::type_error("out must be a numpy array");
+    result = py::reinterpret_borrow<py::array>(out);
+    const bool f32 = result.dtype().is(py::dtype::of<float>());
+    if (!f32 && !result.dtype().is(py::dtype::of<double>()))
+      throw py::type_error("out must have dtype float32 or float64, got " +
+                           std::string(py::str(result.dtype())));
+    if (std::vector<py::ssize_t>(result.shape(), result.shape() + result.ndim()) != shape)
+      throw py::value_error("out has shape " + shape_of(result) + ", expected " +
+                            shape_of(py::array_t<float>(shape)));
+    if (!(result.flags() & py::array::c_style) || !result.writeable())
+      throw py::value_error("out must be C-contiguous and writeable");
+  }
+  if (result.dtype().is(py::dtype::of<float>())) {
+    float* data = static_cast<float*>(result.mutable_data());
+    py::gil_scoped_release release;
+    kernel(data);
+  } else {
+    double* data = static_cast<double*>(result.mutable_data());
+    py::gil_scoped_release release;
+    kernel(data);
+  }
+  return result;
+}
+
+const char* kCalcRangeDoc = R"(Range of one ray.
+
+Parameters
+----------
+x, y : float
+    Ray origin in the world frame, metres.
+theta : float
+    Ray heading in the world frame, radians counter-clockwise from +x.
+
+Returns
+-------
+float
+    Distance in metres to the first occupied cell, capped at ``max_range``; 0 inside an
+    occupied cell; NaN for a non-finite query.)";
+
+const char* kManyDoc = R"(Ranges of many rays.
+
+Parameters
+----------
+poses : array_like, shape (N, 3)
+    Ray origins and headings ``(x, y, theta)``, metres and radians, world frame.
+out : ndarray, shape (N,), float32 or float64, optional
+    Array to fill (C-contiguous); a new float32 array by default.
+threads : int
+    Worker threads, 0 = all cores. Results do not depend on it.
+
+Returns
+-------
+ndarray, shape (N,)
+    Ranges in metres (NaN where a pose is not finite).)";
+
+const char* kRepeatDoc = R"(Ranges of a fan of beams from each pose.
+
+Parameters
+----------
+poses : array_like, shape (N, 3)
+    Sensor poses ``(x, y, theta)``, metres and radians, world frame.
+angles : array_like, shape (K,)
+    Beam angles relative to each pose's heading, radians.
+out : ndarray, shape (N, K), float32 or float64, optional
+    Array to fill (C-contiguous); a new float32 array by default.
+threads : int
+    Worker threads, 0 = all cores. Results do not depend on it.
+
+Returns
+-------
+ndarray, shape (N, K)
+    ``out[i, j]`` is the range in metres from ``poses[i]`` at heading
+    ``poses[i, 2] + angles[j]``.)";
+
+const char* kSensorDoc = R"(Beam-model likelihood of one scan for each pose, fused with the ray casting.
+
+For each pose the K beams are cast from the sensor pose (the pose composed with
+``sensor_offset``), and ``log L = sum_j log table[z_j, d_j]`` with
+``z_j = round(observed[j] / metres_per_cell)`` and ``d_j = round(range_j / metres_per_cell)``,
+both clipped to ``[0, T - 1]``. No (N, K) array is formed.
+
+Parameters
+----------
+poses : array_like, shape (N, 3)
+    Robot poses ``(x, y, theta)``, metres and radians, world frame.
+angles : array_like, shape (K,)
+    Beam angles relative to the sensor heading, radians.
+observed : array_like, shape (K,)
+    Measured ranges, metres. Beams with a non-finite range are skipped.
+table : array_like, shape (T, T)
+    Non-negative likelihoods indexed ``[z, d]`` in table cells.
+metres_per_cell : float, optional
+    Metres per table cell; the grid's resolution by default.
+sensor_offset : (float, float, float)
+    Sensor pose ``(x, y, theta)`` in the robot frame, metres and radians.
+squash : float
+    Exponent applied to each likelihood (the MIT lab uses 1 / 2.2).
+log : bool
+    Return ``squash * log L`` instead of ``L ** squash`` (no underflow).
+out : ndarray, shape (N,), float64, optional
+    Array to fill.
+threads : int
+    Worker threads, 0 = all cores.
+
+Returns
+-------
+ndarray, shape (N,), float64
+    Per-pose (log-)likelihoods; NaN for a non-finite pose.)";
+
+using Triple = std::array<double, 3>;
+Pose2 to_pose(const Triple& t) { return {t[0], t[1], t[2]}; }
+
+/// Binds the queries every method shares; the caller adds the constructor.
+template <class M>
+py::class_<M> bind_method(py::module_& m, const char* name, const char* doc) {
+  py::class_<M> cls(m, name, doc);
+  cls.def_property_readonly("grid", [](const M& self) {
+        return std::const_pointer_cast<OccupancyGrid>(self.grid_ptr());
+      }, "The OccupancyGrid this method answers for.")
+      .def_property_readonly("max_range", &M::max_range, "Maximum range, metres.")
+      .def("calc_range",
+           [](const M& self, double x, double y, double theta) {
+             return cast_world(self, x, y, theta);
+           },
+           py::arg("x"), py::arg("y"), py::arg("theta"), kCalcRangeDoc)
+      .def("calc_range_many",
+           [](const M& self, const py::object& poses_obj, const py::object& out, int threads) {
+             const DoubleArray poses = poses_array(poses_obj);
+             const std::size_t n = poses.shape(0);
+             threads = thread_count(threads);
+             const double* p = poses.data();
+             return with_output(out, {py::ssize_t(n)}, [&](auto* o) {
+               calc_range_many(self, p, n, o, threads);
+             });
+           },
+           py::arg("poses"), py::kw_only(), py::arg("out") = py::none(), py::arg("threads") = 0,
+           kManyDoc)
+      .def("calc_range_repeat_angles",
+           [](const M& self, const py::object& poses_obj, const py::object& angles_obj,
+              const py::object& out, int threads) {
+             const DoubleArray poses = poses_array(poses_obj);
+             const DoubleArray angles = vector_array(angles_obj, "angles");
+             const std::size_t n = poses.shape(0), k = angles.shape(0);
+             threads = thread_count(threads);
+             const double *p = poses.data(), *a = angles.data();
+             return with_output(out, {py::ssize_t(n), py::ssize_t(k)}, [&](auto* o) {
+               calc_range_repeat_angles(self, p, n, a, k, o, threads);
+             });
+           },
+           py::arg("poses"), py::arg("angles"), py::kw_only(), py::arg("out") = py::none(),
+           py::arg("threads") = 0, kRepeatDoc)
+      .def("eval_sensor_model",
+           [](const M& self, const py::object& poses_obj, const py::object& angles_obj,
+              const py::object& observed_obj, const py::object& table_obj,
+              const py::object& metres_per_cell, const Triple& offset_xyt, double squash, bool log,
+              const py::object& out, int threads) {
+             const DoubleArray poses = poses_array(poses_obj);
+             const DoubleArray angles = vector_array(angles_obj, "angles");
+             const DoubleArray observed = vector_array(observed_obj, "observed");
+             const DoubleArray table = real_array(table_obj, "table");
+             const std::size_t n = poses.shape(0), k = angles.shape(0);
+             if (std::size_t(observed.shape(0)) != k)
+               throw py::value_error("observed has " + std::to_string(observed.shape(0)) +
+                                     " ranges but angles has " + std::to_string(k));
+             if (table.ndim() != 2 || table.shape(0) != table.shape(1) || table.shape(0) == 0)
+               throw py::value_error("table must be a non-empty square (T, T) array, got " +
+                                     shape_of(table));
+             const double* tab = table.data();
+             for (py::ssize_t i = 0; i < table.size(); ++i)
+               if (!(tab[i] >= 0.0) || !std::isfinite(tab[i]))
+                 throw py::value_error("table must hold finite non-negative values");
+             const double mpc = metres_per_cell.is_none() ? self.grid().resolution()
+                                                          : metres_per_cell.cast<double>();
+             if (!(mpc > 0.0) || !std::isfinite(mpc))
+               throw py::value_error("metres_per_cell must be positive and finite");
+             if (!(squash > 0.0) || !std::isfinite(squash))
+               throw py::value_error("squash must be positive and finite");
+             for (double v : offset_xyt)
+               if (!std::isfinite(v)) throw py::value_error("sensor_offset must be finite");
+             threads = thread_count(threads);
+             const Pose2 offset = to_pose(offset_xyt);
+             const SensorModelParams params{mpc, offset, squash, log};
+             py::object o = out.is_none() ? py::object(py::array_t<double>(py::ssize_t(n))) : out;
+             if (!py::isinstance<py::array_t<double>>(o) ||
+                 !py::reinterpret_borrow<py::array>(o).dtype().is(py::dtype::of<double>()))
+               throw py::type_error("out must be a float64 array");
+             return with_output(o, {py::ssize_t(n)}, [&](auto* w) {
+               if constexpr (std::is_same_v<std::remove_pointer_t<decltype(w)>, double>)
+                 eval_sensor_model(self, poses.data(), n, angles.data(), k, observed.data(),
+                                   tab, std::size_t(table.shape(0)), params, w, threads);
+             });
+           },
+           py::arg("poses"), py::arg("angles"), py::arg("observed"), py::arg("table"),
+           py::kw_only(), py::arg("metres_per_cell") = py::none(),
+           py::arg("sensor_offset") = Triple{0.0, 0.0, 0.0}, py::arg("squash") = 1.0, py::arg("log") = false,
+           py::arg("out") = py::none(), py::arg("threads") = 0, kSensorDoc);
+  return cls;
+}
+
+std::shared_ptr<const OccupancyGrid> const_grid(const std::shared_ptr<OccupancyGrid>& g) { return g; }
+
+std::shared_ptr<OccupancyGrid> make_grid(const py::object& occupied_obj, double resolution,
+                                         const Triple& origin) {
+  py::array a = py::array::ensure(occupied_obj);
+  if (!a) throw py::type_error("occupied must be a 2D array");
+  const char kind = a.dtype().kind();
+  if (kind != 'b' && kind != 'i' && kind != 'u')
+    throw py::type_error("occupied must be bool or integer (nonzero = occupied), got dtype " +
+                         std::string(py::str(a.dtype())) +
+                         "; threshold occupancy probabilities first");
+  if (a.ndim() != 2)
+    throw py::value_error("occupied must be a 2D array (rows along +y, columns along +x), got shape " +
+                          shape_of(a));
+  if (a.shape(0) == 0 || a.shape(1) == 0)
+    throw py::value_error("occupied must have at least one cell, got shape " + shape_of(a));
+  const py::array nonzero = py::module_::import("numpy").attr("not_equal")(a, 0);
+  auto bytes = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(nonzero);
+  std::vector<std::uint8_t> cells(bytes.data(), bytes.data() + bytes.size());
+  return std::make_shared<OccupancyGrid>(std::move(cells), int(a.shape(0)), int(a.shape(1)),
+                                         resolution, to_pose(origin));
+}
+
+/// Applies f(x, y) -> (x', y') to each row of an (N, 2) or (2,) array.
+template <class F>
+py::array_t<double> map_points(const py::object& obj, const char* name, F&& f) {
+  const DoubleArray a = real_array(obj, name);
+  if (a.ndim() < 1 || a.shape(a.ndim() - 1) != 2 || a.ndim() > 2)
+    throw py::value_error(std::string(name) + " must have shape (N, 2) or (2,), got " + shape_of(a));
+  std::vector<py::ssize_t> shape(a.shape(), a.shape() + a.ndim());
+  py::array_t<double> out(shape);
+  const double* in = a.data();
+  double* o = out.mutable_data();
+  for (py::ssize_t i = 0; i < a.size() / 2; ++i) {
+    const Eigen::Vector2d q = f(Eigen::Vector2d(in[2 * i], in[2 * i + 1]));
+    o[2 * i] = q.x();
+    o[2 * i + 1] = q.y();
+  }
+  return out;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_rangelib, m) {
+  m.doc() = "rangelib: fast 2D ray casting on occupancy grids (C++ core).";
+
+  py::class_<OccupancyGrid, std::shared_ptr<OccupancyGrid>>(m, "OccupancyGrid", R"(An occupancy grid in the world.
+
+Parameters
+----------
+occupied : array_like, shape (H, W), bool or integer
+    Nonzero cells are occupied. Row ``r`` runs along the grid's +y, column ``c`` along +x;
+    cell ``(r, c)`` is the square ``[c, c+1] x [r, r+1]`` cells in the grid frame. Copied once.
+resolution : float
+    Metres per cell.
+origin : (float, float, float)
+    World pose ``(x, y, yaw)`` of the lower-left corner of cell (0, 0), as in ROS map_server.)")
+      .def(py::init(&make_grid), py::arg("occupied"), py::arg("resolution") = 1.0,
+           py::arg("origin") = Triple{0.0, 0.0, 0.0})
+      .def_property_readonly("shape", [](const OccupancyGrid& g) {
+        return py::make_tuple(g.height(), g.width());
+      }, "(H, W): rows, columns.")
+      .def_property_readonly("resolution", &OccupancyGrid::resolution, "Metres per cell.")
+      .def_property_readonly("origin", [](const OccupancyGrid& g) {
+        return py::make_tuple(g.origin().x, g.origin().y, g.origin().theta);
+      }, "World pose (x, y, yaw) of the grid's lower-left corner.")
+      .def_property_readonly("occupied", [](const OccupancyGrid& g) {
+        py::array_t<bool> out({g.height(), g.width()});
+        std::copy(g.cells().begin(), g.cells().end(), out.mutable_data());
+        return out;
+      }, "Copy of the occupancy, shape (H, W), bool.")
+      .def("world_to_cell",
+           [](const OccupancyGrid& g, const py::object& xy) {
+             return map_points(xy, "points", [&](const Eigen::Vector2d& p) { return g.world_to_grid(p); });
+           },
+           py::arg("points"), R"(World points (metres) -> continuous cell coordinates.
+
+Parameters
+----------
+points : array_like, shape (N, 2) or (2,)
+    World ``(x, y)``, metres.
+
+Returns
+-------
+ndarray, same shape, float64
+    ``(u, v)`` in cells along the grid's x (columns) and y (rows): the point lies in cell
+    ``(row, col) = (floor(v), floor(u))``.)")
+      .def("cell_to_world",
+           [](const OccupancyGrid& g, const py::object& uv) {
+             return map_points(uv, "cells", [&](const Eigen::Vector2d& p) { return g.grid_to_world(p); });
+           },
+           py::arg("cells"), R"(Continuous cell coordinates ``(u, v)`` -> world points (metres).
+
+Parameters
+----------
+cells : array_like, shape (N, 2) or (2,)
+    ``(u, v)``: cells along columns and rows; a cell's centre is ``(col + 0.5, row + 0.5)``.
+
+Returns
+-------
+ndarray, same shape, float64
+    World ``(x, y)``, metres.)");
+
+  m.def("hardware_threads", &hardware_threads, "Number of hardware threads.");
+
+  bind_method<Bresenham>(m, "Bresenham", R"(Exact cell-by-cell ray walk (BL).
+
+Parameters
+----------
+grid : OccupancyGrid
+max_range : float
+    Maximum range, metres.)")
+      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range) {
+             return Bresenham(const_grid(g), max_range);
+           }), py::arg("grid"), py::arg("max_range"));
+  bind_method<RayMarching>(m, "RayMarching", R"(Ray marching on a distance transform (RM), exact at walls.
+
+Parameters
+----------
+grid : OccupancyGrid
+max_range : float
+    Maximum range, metres.)")
+      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range) {
+             return RayMarching(const_grid(g), max_range);
+           }), py::arg("grid"), py::arg("max_range"));
+}

@@ -1,0 +1,63 @@
+// The occupancy grid and its frame: the one place that knows how world poses map to cells.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <vector>
+
+namespace rangelib {
+
+/// World pose (x, y, yaw): metres and radians.
+struct Pose2 {
+  double x = 0.0, y = 0.0, theta = 0.0;
+};
+
+/// A ray in grid units: start (x, y) in cells, unit direction (dx, dy), heading theta in the
+/// grid frame (radians, not normalized).
+struct Ray {
+  double x, y, dx, dy, theta;
+};
+
+/// A row-major occupancy grid. Cell (r, c) is the closed square [c, c+1] x [r, r+1] in grid
+/// units; `origin` is the world pose of the grid's lower-left corner (as ROS map_server's).
+class OccupancyGrid {
+ public:
+  /// `occupied` holds height * width bytes, row-major; nonzero means occupied.
+  OccupancyGrid(std::vector<std::uint8_t> occupied, int height, int width, double resolution,
+                Pose2 origin);
+
+  int height() const { return height_; }
+  int width() const { return width_; }
+  double resolution() const { return resolution_; }
+  const Pose2& origin() const { return origin_; }
+  const std::vector<std::uint8_t>& cells() const { return cells_; }
+
+  bool inside(int r, int c) const { return r >= 0 && c >= 0 && r < height_ && c < width_; }
+  /// Unchecked: the caller has tested `inside(r, c)`.
+  bool occupied(int r, int c) const { return cells_[std::size_t(r) * width_ + c] != 0; }
+
+  /// World point (metres) -> grid point (cells).
+  Eigen::Vector2d world_to_grid(const Eigen::Vector2d& p) const {
+    const Eigen::Vector2d d = p - Eigen::Vector2d(origin_.x, origin_.y);
+    return Eigen::Vector2d(cos_ * d.x() + sin_ * d.y(), -sin_ * d.x() + cos_ * d.y()) /
+           resolution_;
+  }
+  /// Grid point (cells) -> world point (metres).
+  Eigen::Vector2d grid_to_world(const Eigen::Vector2d& g) const {
+    const Eigen::Vector2d d = g * resolution_;
+    return Eigen::Vector2d(origin_.x + cos_ * d.x() - sin_ * d.y(),
+                           origin_.y + sin_ * d.x() + cos_ * d.y());
+  }
+  /// World heading -> grid heading (radians).
+  double world_to_grid_angle(double theta) const { return theta - origin_.theta; }
+
+ private:
+  std::vector<std::uint8_t> cells_;
+  int height_, width_;
+  double resolution_;
+  Pose2 origin_;
+  double cos_, sin_;
+};
+
+}  // namespace rangelib

@@ -1,0 +1,19 @@
+// The one parallel loop every batched call uses.
+#pragma once
+
+#include <cstddef>
+#include <functional>
+
+namespace rangelib {
+
+/// Number of hardware threads (at least 1).
+int hardware_threads();
+
+/// Calls body(begin, end) over disjoint chunks covering [0, n), on `threads` threads
+/// (0 = all hardware threads). Chunks are handed out dynamically, since rays differ in cost;
+/// each index is computed by exactly one call, so results never depend on the thread count.
+/// An exception thrown by `body` is rethrown here after all threads stop.
+void parallel_for(std::size_t n, int threads,
+                  const std::function<void(std::size_t, std::size_t)>& body);
+
+}  // namespace rangelib

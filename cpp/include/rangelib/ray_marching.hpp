@@ -1,0 +1,70 @@
+// Ray marching on the Euclidean distance transform, with exact cell steps near obstacles.
+#pragma once
+
+#include "rangelib/edt.hpp"
+#include "rangelib/method.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace rangelib {
+
+/// Sphere tracing on a distance transform (RM in the CDDT paper). A cell whose centre is d cells
+/// from the nearest occupied cell centre is at least d - sqrt(2) from any point of an occupied
+/// cell, so far from obstacles the ray jumps by that much, never past one. Within a few cells
+/// of an obstacle it walks cell boundaries exactly (as Bresenham does) instead of taking ever
+/// smaller steps, so the range is exact, not within an epsilon: the speed of marching in open
+/// space, the answer of a traversal at the wall.
+class RayMarching : public Method {
+ public:
+  RayMarching(std::shared_ptr<const OccupancyGrid> grid, double max_range)
+      : Method(std::move(grid), max_range), distance_(distance_transform(this->grid())) {}
+
+  /// Distance transform in cells, row-major.
+  const std::vector<float>& distance() const { return distance_; }
+
+  double cast(const Ray& ray, double limit) const {
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    constexpr double kSqrt2 = 1.4142135623730951;
+    constexpr double kMinJump = 1.0;  // below this a jump gains less than a cell step
+    const OccupancyGrid& g = grid();
+    const int w = g.width(), h = g.height();
+    const double inv_dx = ray.dx != 0 ? 1.0 / ray.dx : inf;
+    const double inv_dy = ray.dy != 0 ? 1.0 / ray.dy : inf;
+    int c = std::clamp(int(std::floor(ray.x)), 0, w - 1);
+    int r = std::clamp(int(std::floor(ray.y)), 0, h - 1);
+    double t = 0.0;
+    for (;;) {
+      const double d = distance_[std::size_t(r) * w + c];
+      if (d == 0.0) return t;
+      const double jump = d - kSqrt2;
+      if (jump >= kMinJump) {
+        t += jump;
+        if (t > limit) return limit;
+        c = int(std::floor(ray.x + t * ray.dx));
+        r = int(std::floor(ray.y + t * ray.dy));
+        if (!g.inside(r, c)) return limit;
+      } else {
+        // Leave the current cell through the nearer of its column and row boundaries.
+        const double tc = ray.dx != 0 ? (c + (ray.dx > 0) - ray.x) * inv_dx : inf;
+        const double tr = ray.dy != 0 ? (r + (ray.dy > 0) - ray.y) * inv_dy : inf;
+        if (tc < tr) {
+          t = tc;
+          c += ray.dx > 0 ? 1 : -1;
+        } else {
+          t = tr;
+          r += ray.dy > 0 ? 1 : -1;
+        }
+        if (t > limit) return limit;
+        if (!g.inside(r, c)) return limit;
+      }
+    }
+  }
+
+ private:
+  std::vector<float> distance_;
+};
+
+}  // namespace rangelib

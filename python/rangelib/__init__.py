@@ -1,0 +1,10 @@
+"""rangelib: fast 2D ray casting on occupancy grids.
+
+The ray casters share one batched API (``calc_range``, ``calc_range_many``,
+``calc_range_repeat_angles``, ``eval_sensor_model``) over numpy arrays, in the world frame
+(metres, radians); the work is done in C++ with the GIL released.
+"""
+
+from rangelib._rangelib import Bresenham, OccupancyGrid, RayMarching, hardware_threads
+
+__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "hardware_threads"]
