@@ -1,0 +1,5 @@
+import sys
+
+from localizer.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``localizer`` command line, one module each (see ``localizer.cli``)."""
