@@ -1,0 +1,130 @@
+"""CMU log reader and writer: the real Wean Hall logs, malformed lines, round trips."""
+
+from __future__ import annotations
+
+import gzip
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from localizer.errors import LocalizerError
+from localizer.logs import CMU_LASER, Laser, Odometry, read_cmu_log, write_cmu_log
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu-wean"
+
+
+def _count_kinds(path: Path) -> tuple[int, int]:
+    """Independent count of O and L lines, straight from the text."""
+    with gzip.open(path, "rt") as f:
+        kinds = [line[:1] for line in f]
+    return kinds.count("O"), kinds.count("L")
+
+
+@pytest.mark.parametrize("name", ["robotdata1.log.gz", "robotdata2.log.gz"])
+def test_real_logs(name: str) -> None:
+    path = DATA / name
+    records = list(read_cmu_log(path))
+    odometry = [r for r in records if isinstance(r, Odometry)]
+    scans = [r for r in records if isinstance(r, Laser)]
+    assert (len(odometry), len(scans)) == _count_kinds(path)
+    assert len(scans) > 0
+    times = np.array([r.t for r in records])
+    assert np.all(np.diff(times) >= 0)
+    lines = np.array([r.line for r in records])
+    assert lines[0] == 1 and np.all(np.diff(lines) == 1)
+    for scan in scans:
+        assert scan.ranges.shape == (CMU_LASER.beams,)
+        assert scan.ranges.min() >= 0
+        # The laser sits 25 cm ahead of the robot centre (interpolated poses: to within 1 cm).
+        offset = scan.laser_pose[:2] - scan.pose[:2]
+        heading = np.array([math.cos(scan.pose[2]), math.sin(scan.pose[2])])
+        assert offset @ heading == pytest.approx(CMU_LASER.offset[0], abs=0.01)
+    # Metres, not centimetres: the robot moves tens of metres, not thousands.
+    travel = np.linalg.norm(np.diff([r.pose[:2] for r in odometry], axis=0), axis=1).sum()
+    assert 5.0 < travel < 500.0
+    # Saturated readings lie at 8183..8191 cm, i.e. within 10 cm above the nominal max range.
+    all_ranges = np.concatenate([s.ranges for s in scans])
+    saturated = all_ranges[all_ranges >= CMU_LASER.max_range]
+    assert saturated.size > 0 and saturated.max() < CMU_LASER.max_range + 0.1
+    assert np.all(all_ranges[all_ranges < CMU_LASER.max_range] < 60.0)  # a gap below saturation
+
+
+def test_first_records_in_metres() -> None:
+    first = next(iter(read_cmu_log(DATA / "robotdata1.log.gz")))
+    assert isinstance(first, Laser)
+    np.testing.assert_allclose(first.pose, [-0.94234001, -1.39953995, -1.342158])
+    np.testing.assert_allclose(first.ranges[:3], [0.66, 0.66, 0.66])
+
+
+def test_laser_layout() -> None:
+    angles = CMU_LASER.angles()
+    assert angles.shape == (180,)
+    assert angles[0] == pytest.approx(-math.pi / 2)
+    assert angles[-1] == pytest.approx(math.radians(89))
+    assert CMU_LASER.offset == (0.25, 0.0, 0.0)
+    assert CMU_LASER.max_range == pytest.approx(81.83)
+
+
+def _records(rng: np.random.Generator) -> list:
+    records: list = []
+    for i in range(20):
+        pose = rng.uniform([-50, -50, -math.pi], [50, 50, math.pi])
+        if i % 3:
+            records.append(Odometry(t=0.1 * i, pose=pose))
+        else:
+            laser = pose + [0.25 * math.cos(pose[2]), 0.25 * math.sin(pose[2]), 0.0]
+            records.append(Laser(t=0.1 * i, pose=pose, laser_pose=laser, ranges=rng.uniform(0, 81.83, 180)))
+    return records
+
+
+@pytest.mark.parametrize("name", ["log.log", "log.log.gz"])
+def test_round_trip(tmp_path: Path, name: str) -> None:
+    records = _records(np.random.default_rng(3))
+    assert write_cmu_log(tmp_path / name, records) == len(records)
+    back = list(read_cmu_log(tmp_path / name))
+    assert len(back) == len(records)
+    for a, b in zip(records, back):
+        assert type(a) is type(b)
+        assert b.t == pytest.approx(a.t, abs=1e-6)
+        np.testing.assert_allclose(b.pose, a.pose, atol=1e-7)
+        if isinstance(a, Laser):
+            np.testing.assert_allclose(b.laser_pose, a.laser_pose, atol=1e-7)
+            np.testing.assert_allclose(b.ranges, a.ranges, atol=1e-5)
+    assert [r.line for r in back] == list(range(1, len(records) + 1))
+
+
+BAD_LINES = [
+    "O 1 2 3",  # too few numbers
+    "O 1 2 x 4",  # not a number
+    "L 1 2 3 4 5 6 7",  # no ranges
+    "L 1 2 3 4 5 6 -7 8",  # negative range
+    "O 1 2 nan 4",  # not finite
+    "X 1 2 3 4",  # unknown record type
+]
+
+
+@pytest.mark.parametrize("bad", BAD_LINES)
+def test_malformed_line_names_file_and_line(tmp_path: Path, bad: str) -> None:
+    path = tmp_path / "bad.log"
+    path.write_text("O 0 0 0 0.0\n\n" + bad + "\nO 1 0 0 0.1\n")
+    with pytest.raises(LocalizerError, match=r"bad\.log:3: malformed"):
+        list(read_cmu_log(path))
+    reader = read_cmu_log(path, skip_bad_lines=True)
+    records = list(reader)
+    assert [r.line for r in records] == [1, 4]
+    assert reader.bad_lines == [3]
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(LocalizerError, match="no such log file"):
+        read_cmu_log(tmp_path / "nope.log")
+
+
+def test_truncated_gzip(tmp_path: Path) -> None:
+    data = (DATA / "robotdata1.log.gz").read_bytes()
+    path = tmp_path / "cut.log.gz"
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(LocalizerError, match="cannot read"):
+        list(read_cmu_log(path))
