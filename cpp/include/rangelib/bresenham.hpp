@@ -37,14 +37,14 @@ class Bresenham : public Method {
         t = tc;
         tc += dtc;
         c += sc;
-        if (c < 0 || c >= w) return limit;
+        if (c < 0 || c >= w) return kNoHit;
       } else {
         t = tr;
         tr += dtr;
         r += sr;
-        if (r < 0 || r >= h) return limit;
+        if (r < 0 || r >= h) return kNoHit;
       }
-      if (t > limit) return limit;
+      if (t > limit) return kNoHit;
       if (g.occupied(r, c)) return t;
     }
   }

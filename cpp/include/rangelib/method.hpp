@@ -4,18 +4,22 @@
 #include "rangelib/grid.hpp"
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <string>
 
 namespace rangelib {
 
+/// What `cast` returns when the ray meets no occupied cell.
+constexpr double kNoHit = std::numeric_limits<double>::infinity();
+
 /// Base of the ray casters. A method `M` derives from it and provides
 ///   double cast(const Ray& ray, double limit) const;
 /// the distance in cells from `ray`'s start, which lies in the closed grid rectangle, to the
-/// first point of the ray in an occupied cell, or any value >= `limit` when there is none
-/// within `limit` cells. Clipping to the grid, units, capping and batching live in batch.hpp,
-/// written once for every method.
+/// first point of the ray in an occupied cell, or `kNoHit` when there is none within `limit`
+/// cells (or once the ray leaves the grid). Clipping to the grid, units, capping and batching
+/// live in batch.hpp, written once for every method.
 class Method {
  public:
   Method(std::shared_ptr<const OccupancyGrid> grid, double max_range)

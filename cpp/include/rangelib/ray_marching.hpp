@@ -42,10 +42,10 @@ class RayMarching : public Method {
       const double jump = d - kSqrt2;
       if (jump >= kMinJump) {
         t += jump;
-        if (t > limit) return limit;
+        if (t > limit) return kNoHit;
         c = int(std::floor(ray.x + t * ray.dx));
         r = int(std::floor(ray.y + t * ray.dy));
-        if (!g.inside(r, c)) return limit;
+        if (!g.inside(r, c)) return kNoHit;
       } else {
         // Leave the current cell through the nearer of its column and row boundaries.
         const double tc = ray.dx != 0 ? (c + (ray.dx > 0) - ray.x) * inv_dx : inf;
@@ -57,8 +57,8 @@ class RayMarching : public Method {
           t = tr;
           r += ray.dy > 0 ? 1 : -1;
         }
-        if (t > limit) return limit;
-        if (!g.inside(r, c)) return limit;
+        if (t > limit) return kNoHit;
+        if (!g.inside(r, c)) return kNoHit;
       }
     }
   }
