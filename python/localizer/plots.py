@@ -1,0 +1,159 @@
+"""Plots of maps and runs in the world frame (metres), drawn with matplotlib's Agg backend."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: no display needed, and the same output everywhere
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.transforms import Affine2D  # noqa: E402
+
+from localizer.maps import Map  # noqa: E402
+
+# Cell classes as drawn: free white, unknown light grey, occupied black.
+_FREE, _UNKNOWN, _OCCUPIED = 0, 1, 2
+_MAP_COLOURS = ListedColormap(["white", "#d0d0d0", "black"])
+# Margin around the known part of the map when framing it, metres.
+_FRAME_MARGIN = 1.0
+
+
+def map_to_world(map: Map) -> Affine2D:
+    """The transform from the grid frame (metres from cell (0, 0)'s corner) to the world frame."""
+    x, y, yaw = map.origin
+    return Affine2D().rotate(yaw).translate(x, y)
+
+
+def known_extent(map: Map) -> tuple[float, float, float, float]:
+    """World bounding box ``(xmin, xmax, ymin, ymax)`` of the map's free and occupied cells.
+
+    Falls back to the whole grid when nothing is known.
+    """
+    rows, cols = np.nonzero(~map.unknown)
+    if rows.size == 0:
+        rows, cols = np.array([0, map.shape[0] - 1]), np.array([0, map.shape[1] - 1])
+    r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    corners = np.array([[c0, r0], [c1, r0], [c1, r1], [c0, r1]], dtype=float) * map.resolution
+    world = map_to_world(map).transform(corners)
+    return world[:, 0].min(), world[:, 0].max(), world[:, 1].min(), world[:, 1].max()
+
+
+def draw_map(ax: Axes, map: Map, *, frame: bool = True) -> None:
+    """Draw ``map`` on ``ax`` in world coordinates (metres), rotated by its origin's yaw.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    map : Map
+    frame : bool
+        Set the axes limits to the known part of the map (plus a margin) and equal aspect.
+    """
+    classes = np.full(map.shape, _FREE, dtype=np.uint8)
+    classes[map.unknown] = _UNKNOWN
+    classes[map.occupied] = _OCCUPIED
+    h, w = map.shape
+    # Cell (r, c) covers [c, c+1] x [r, r+1] cells in the grid frame; the grid frame is placed in
+    # the world by the origin (a rotation, then a translation).
+    image = ax.imshow(
+        classes,
+        cmap=_MAP_COLOURS,
+        vmin=0,
+        vmax=2,
+        origin="lower",
+        extent=(0.0, w * map.resolution, 0.0, h * map.resolution),
+        interpolation="nearest",
+        zorder=0,
+    )
+    image.set_transform(map_to_world(map) + ax.transData)
+    if frame:
+        xmin, xmax, ymin, ymax = known_extent(map)
+        ax.set_xlim(xmin - _FRAME_MARGIN, xmax + _FRAME_MARGIN)
+        ax.set_ylim(ymin - _FRAME_MARGIN, ymax + _FRAME_MARGIN)
+        ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def draw_pose(ax: Axes, pose: np.ndarray, *, length: float = 0.6, colour: str = "tab:red") -> None:
+    """An arrow at ``pose`` ``(x, y, theta)`` pointing along its heading, ``length`` metres."""
+    x, y, theta = pose
+    ax.annotate(
+        "",
+        xy=(x + length * np.cos(theta), y + length * np.sin(theta)),
+        xytext=(x, y),
+        arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.5),
+        zorder=5,
+    )
+
+
+def plot_run(
+    path: str | Path,
+    map: Map,
+    trajectory: np.ndarray,
+    particles: np.ndarray,
+    scan_points: np.ndarray | None = None,
+    *,
+    estimate: np.ndarray | None = None,
+    title: str | None = None,
+    max_particles: int = 5000,
+    seed: int = 0,
+) -> Path:
+    """Save the picture of a run: map, estimated trajectory, final particle cloud, last scan.
+
+    Parameters
+    ----------
+    path : path
+        The image file (PNG by its suffix).
+    map : Map
+    trajectory : array_like, shape (T, 3)
+        Estimated robot poses in time order, metres and radians.
+    particles : array_like, shape (N, 3)
+        The final particle cloud (at most ``max_particles`` drawn, picked at random).
+    scan_points : array_like, shape (M, 2), optional
+        World endpoints of the last scan seen from the final estimate
+        (:func:`localizer.scan_projection.scan_endpoints`).
+    estimate : array_like, shape (3,), optional
+        The final estimate, drawn as an arrow (default: the last trajectory pose).
+    title : str, optional
+    max_particles : int
+        Cap on the particles drawn (keeps the file small).
+    seed : int
+        Seed of the random choice of drawn particles.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    trajectory = np.asarray(trajectory, dtype=float).reshape(-1, 3)
+    particles = np.asarray(particles, dtype=float).reshape(-1, 3)
+    if len(particles) > max_particles:
+        particles = particles[np.random.default_rng(seed).choice(len(particles), max_particles, replace=False)]
+    if estimate is None and len(trajectory):
+        estimate = trajectory[-1]
+    fig, ax = plt.subplots(figsize=(10, 10), dpi=120)
+    try:
+        draw_map(ax, map)
+        ax.scatter(particles[:, 0], particles[:, 1], s=1, c="tab:blue", alpha=0.3, lw=0, zorder=2, label="particles")
+        if len(trajectory):
+            ax.plot(trajectory[:, 0], trajectory[:, 1], "-", color="tab:green", lw=1.2, zorder=3, label="estimate")
+        if scan_points is not None and len(scan_points):
+            scan_points = np.asarray(scan_points, dtype=float).reshape(-1, 2)
+            ax.scatter(scan_points[:, 0], scan_points[:, 1], s=4, c="tab:orange", lw=0, zorder=4, label="last scan")
+        if estimate is not None:
+            draw_pose(ax, np.asarray(estimate, dtype=float))
+        ax.legend(loc="upper right", markerscale=4)
+        if title:
+            ax.set_title(title)
+        fig.tight_layout()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+    finally:
+        plt.close(fig)
+    return path
