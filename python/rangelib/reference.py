@@ -87,12 +87,12 @@ def reference_ranges(grid: OccupancyGrid, max_range: float, poses: np.ndarray) -
     row = np.clip(np.floor(sy), 0, h - 1).astype(np.int64)
     step_c = np.where(ddx > 0, 1, -1)
     step_r = np.where(ddy > 0, 1, -1)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # axis-parallel rays: set to inf below
         delta_c = np.where(ddx != 0, np.abs(1 / ddx), np.inf)
         delta_r = np.where(ddy != 0, np.abs(1 / ddy), np.inf)
-    # Distance along the ray from the start to the next column / row boundary.
-    next_c = np.where(ddx > 0, col + 1 - sx, sx - col) * delta_c
-    next_r = np.where(ddy > 0, row + 1 - sy, sy - row) * delta_r
+        # Distance along the ray from the start to the next column / row boundary.
+        next_c = np.where(ddx > 0, col + 1 - sx, sx - col) * delta_c
+        next_r = np.where(ddy > 0, row + 1 - sy, sy - row) * delta_r
     next_c[ddx == 0] = np.inf
     next_r[ddy == 0] = np.inf
     limit = t1[idx] - t0[idx]
