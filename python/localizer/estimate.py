@@ -1,0 +1,126 @@
+"""Pose estimates from a weighted particle set.
+
+- :func:`weighted_mean`: weighted mean of x and y, circular mean of the heading.
+- :func:`weighted_covariance`: 3x3 covariance about a pose, heading differences wrapped.
+- :func:`densest_cluster`: the particles of the heaviest cluster, clusters being connected
+  buckets of an (x, y, theta) grid, as ROS AMCL clusters the leaves of its kd-tree. On a
+  multi-modal cloud its mean is one of the modes, not a point between them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from localizer.errors import LocalizerError
+from localizer.motion_model import wrap_angle
+
+ESTIMATORS = ("mean", "cluster")
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A pose estimate.
+
+    Attributes
+    ----------
+    pose : ndarray, shape (3,)
+        ``(x, y, theta)``, metres and radians, heading in ``[-pi, pi)``.
+    covariance : ndarray, shape (3, 3)
+        Weighted covariance of the particles the estimate is made of (m^2, m rad, rad^2).
+    weight : float
+        Share of the total weight in those particles (1 for "mean").
+    clusters : int
+        Number of clusters in the cloud (1 for "mean").
+    """
+
+    pose: np.ndarray
+    covariance: np.ndarray
+    weight: float = 1.0
+    clusters: int = 1
+
+
+def weighted_mean(particles: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted mean pose of particles (N, 3) with weights (N,) (any positive scale) -> (3,).
+
+    The heading is the circular mean ``atan2(sum w sin(theta), sum w cos(theta))``.
+    """
+    w = np.asarray(weights, dtype=float) / np.sum(weights)
+    xy = w @ particles[:, :2]
+    theta = np.arctan2(w @ np.sin(particles[:, 2]), w @ np.cos(particles[:, 2]))
+    return np.array([xy[0], xy[1], float(wrap_angle(theta))])
+
+
+def weighted_covariance(particles: np.ndarray, weights: np.ndarray, mean: np.ndarray) -> np.ndarray:
+    """Weighted covariance (3, 3) of particles (N, 3) about ``mean`` (3,), heading differences wrapped."""
+    w = np.asarray(weights, dtype=float) / np.sum(weights)
+    diff = particles - mean
+    diff[:, 2] = wrap_angle(diff[:, 2])
+    return (diff * w[:, None]).T @ diff
+
+
+def cluster_labels(particles: np.ndarray, cell_xy: float, cell_theta: float) -> np.ndarray:
+    """Cluster index of each particle (N, 3) -> (N,) int, clusters numbered from 0.
+
+    Particles are put in buckets of ``cell_xy`` metres by ``cell_xy`` by ``cell_theta`` radians;
+    two buckets are in one cluster when they are neighbours (26-connectivity, the heading axis
+    wrapping around at +-pi), directly or through other occupied buckets.
+    """
+    theta_bins = max(1, int(np.floor(2.0 * np.pi / cell_theta)))
+    ij = np.floor(particles[:, :2] / cell_xy).astype(np.int64)
+    ij -= ij.min(axis=0)
+    k = np.floor((wrap_angle(particles[:, 2]) + np.pi) / (2.0 * np.pi) * theta_bins).astype(np.int64) % theta_bins
+    size = ij.max(axis=0) + 1
+    keys = (ij[:, 0] * size[1] + ij[:, 1]) * theta_bins + k
+    buckets, bucket_of = np.unique(keys, return_inverse=True)
+    bi, bj, bk = buckets // theta_bins // size[1], buckets // theta_bins % size[1], buckets % theta_bins
+
+    offsets = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), axis=-1).reshape(-1, 3)
+    sources, targets = [], []
+    for di, dj, dk in offsets:  # 27 neighbour offsets, each vectorized over all buckets
+        ni, nj, nk = bi + di, bj + dj, (bk + dk) % theta_bins
+        valid = (ni >= 0) & (ni < size[0]) & (nj >= 0) & (nj < size[1])
+        neighbour = (ni * size[1] + nj) * theta_bins + nk
+        pos = np.minimum(np.searchsorted(buckets, neighbour), len(buckets) - 1)
+        hit = valid & (buckets[pos] == neighbour)
+        sources.append(np.flatnonzero(hit))
+        targets.append(pos[hit])
+    src, dst = np.concatenate(sources), np.concatenate(targets)
+    graph = coo_matrix((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(len(buckets),) * 2)
+    _, bucket_label = connected_components(graph, directed=False)
+    return bucket_label[bucket_of.reshape(-1)]
+
+
+def estimate_pose(
+    particles: np.ndarray,
+    weights: np.ndarray,
+    method: str = "cluster",
+    cell_xy: float = 0.5,
+    cell_theta: float = np.deg2rad(10.0),
+) -> Estimate:
+    """Estimate the pose from particles (N, 3) with normalized weights (N,).
+
+    Parameters
+    ----------
+    method : {"mean", "cluster"}
+        "mean": weighted mean of all particles; "cluster": weighted mean of the heaviest cluster
+        (:func:`cluster_labels`), the same as "mean" on a single-mode cloud.
+    cell_xy, cell_theta : float
+        Bucket size of the clustering, metres and radians (AMCL's kd-tree: 0.5 m, 10 degrees).
+    """
+    if method not in ESTIMATORS:
+        raise LocalizerError(f"unknown estimator {method!r}; choose one of {ESTIMATORS}")
+    weights = np.asarray(weights, dtype=float)
+    if method == "mean":
+        pose = weighted_mean(particles, weights)
+        return Estimate(pose, weighted_covariance(particles, weights, pose))
+    labels = cluster_labels(particles, cell_xy, cell_theta)
+    cluster_weight = np.bincount(labels, weights=weights)
+    best = int(np.argmax(cluster_weight))
+    members = labels == best
+    pose = weighted_mean(particles[members], weights[members])
+    covariance = weighted_covariance(particles[members], weights[members], pose)
+    return Estimate(pose, covariance, float(cluster_weight[best] / cluster_weight.sum()), len(cluster_weight))
