@@ -29,43 +29,38 @@ CM_PER_M = 100.0
 
 @dataclass(frozen=True)
 class LaserLayout:
-    """Geometry of a planar laser scanner.
+    """Geometry of a planar laser scanner, in the CMU logs' convention.
+
+    The ``beams`` readings of a scan are spread counter-clockwise over ``fov``, the first at
+    ``-fov / 2`` and one every ``fov / beams`` (so the CMU laser's 180 beams run from -90 to +89
+    degrees).
 
     Attributes
     ----------
     beams : int
         Readings per scan.
-    angle_min : float
-        Angle of the first beam relative to the laser heading, radians.
-    angle_increment : float
-        Angle between consecutive beams, radians (counter-clockwise).
+    fov : float
+        Field of view, radians.
     offset : tuple of float
         Laser pose ``(x, y, theta)`` in the robot frame, metres and radians.
     max_range : float
-        Reading of a beam that hits nothing, metres.
+        Readings at or above it hit nothing (saturated), metres.
     """
 
     beams: int
-    angle_min: float
-    angle_increment: float
+    fov: float
     offset: tuple[float, float, float]
     max_range: float
 
     def angles(self) -> np.ndarray:
         """Beam angles relative to the laser heading, shape (beams,), radians."""
-        return self.angle_min + self.angle_increment * np.arange(self.beams)
+        return -self.fov / 2 + (self.fov / self.beams) * np.arange(self.beams)
 
 
 #: The SICK laser of the CMU Wean Hall robot: 180 beams from -90 deg, one per degree, 25 cm
 #: ahead of the robot centre, saturating at 8183 cm (robotdata2 also reports 8187-8191 cm for
-#: nothing hit: treat readings at or above ``max_range`` as saturated).
-CMU_LASER = LaserLayout(
-    beams=180,
-    angle_min=-math.pi / 2,
-    angle_increment=math.pi / 180,
-    offset=(0.25, 0.0, 0.0),
-    max_range=81.83,
-)
+#: nothing hit: readings at or above ``max_range`` are saturated).
+CMU_LASER = LaserLayout(beams=180, fov=math.pi, offset=(0.25, 0.0, 0.0), max_range=81.83)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,175 @@
+"""How well scans fit the map from the estimated poses: the check of a run without ground truth.
+
+Two measurements over the scans after convergence:
+
+- **beam agreement**: the share of a scan's non-saturated beams whose reading is within
+  ``tolerance`` of the range ray cast from the estimated pose (exact ray marching, capped at the
+  laser's saturation range);
+- **local search**: the pose on a small grid around the estimate (a few centimetres and a fraction
+  of a degree apart) that fits the scan best, by the truncated squared range error
+  ``mean(min(e^2, tolerance^2))``; its offset from the estimate says whether a clearly better pose
+  exists nearby.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import rangelib
+
+from localizer.maps import Map
+from localizer.motion_model import compose
+from localizer.scan_projection import laser_poses
+
+
+@dataclass(frozen=True)
+class FitReport:
+    """Scan-fit figures of a run.
+
+    Attributes
+    ----------
+    scans : ndarray, shape (S,), int
+        Indices of the scans measured (those after convergence).
+    agreement : ndarray, shape (S,)
+        Share of each scan's non-saturated beams within the tolerance of the cast range.
+    searched : ndarray, shape (L,), int
+        Indices of the scans the local search ran on (every ``search_every``-th of ``scans``).
+    best_offsets : ndarray, shape (L, 3)
+        Offset ``(dx, dy, dtheta)`` of the best grid pose from the estimate, robot frame, m and rad.
+    tolerance : float
+        Metres.
+    """
+
+    scans: np.ndarray
+    agreement: np.ndarray
+    searched: np.ndarray
+    best_offsets: np.ndarray
+    tolerance: float
+
+    def share_of_scans(self, min_agreement: float = 0.7) -> float:
+        """Share of measured scans with at least ``min_agreement`` of their beams agreeing."""
+        return float(np.mean(self.agreement >= min_agreement)) if self.agreement.size else 0.0
+
+    @property
+    def median_offset_xy(self) -> float:
+        """Median distance of the best nearby pose from the estimate, metres."""
+        return float(np.median(np.hypot(self.best_offsets[:, 0], self.best_offsets[:, 1])))
+
+    @property
+    def median_offset_theta(self) -> float:
+        """Median heading difference of the best nearby pose from the estimate, radians."""
+        return float(np.median(np.abs(self.best_offsets[:, 2])))
+
+    def summary(self, min_agreement: float = 0.7) -> dict:
+        """The figures as plain JSON types."""
+        return {
+            "scans_measured": int(self.scans.size),
+            "tolerance_m": self.tolerance,
+            "median_agreement": float(np.median(self.agreement)) if self.agreement.size else None,
+            f"share_of_scans_with_{min_agreement:g}_agreement": self.share_of_scans(min_agreement),
+            "scans_searched": int(self.searched.size),
+            "median_best_offset_m": self.median_offset_xy if self.searched.size else None,
+            "median_best_offset_deg": float(np.degrees(self.median_offset_theta)) if self.searched.size else None,
+        }
+
+
+def search_grid(step_xy: float = 0.02, reach_xy: float = 0.1, step_theta: float = np.deg2rad(0.5),
+                reach_theta: float = np.deg2rad(2.0)) -> np.ndarray:
+    """Offsets ``(dx, dy, dtheta)`` (G, 3) of a regular grid around a pose, robot frame, incl. 0."""
+    xy = step_xy * np.arange(-round(reach_xy / step_xy), round(reach_xy / step_xy) + 1)
+    theta = step_theta * np.arange(-round(reach_theta / step_theta), round(reach_theta / step_theta) + 1)
+    return np.stack(np.meshgrid(xy, xy, theta, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+class ScanFit:
+    """Scan-fit measurements on a map.
+
+    Parameters
+    ----------
+    map : Map
+    max_range : float
+        The laser's saturation range, metres: readings at or above it are left out, rays are cast
+        up to it.
+    laser_offset : array_like, shape (3,)
+        Laser pose in the robot frame.
+    tolerance : float
+        A beam agrees when its reading is within this of the cast range, metres.
+    threads : int
+        Ray-casting threads (0 = all cores).
+    """
+
+    def __init__(self, map: Map, max_range: float, laser_offset: np.ndarray, tolerance: float = 0.2,
+                 threads: int = 0) -> None:
+        self.caster = rangelib.RayMarching(map.grid, float(max_range))
+        self.max_range = float(max_range)
+        self.laser_offset = np.asarray(laser_offset, dtype=float)
+        self.tolerance = float(tolerance)
+        self.threads = threads
+
+    def _errors(self, poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """|reading - cast| (P, K) of one scan from robot poses (P, 3), and the hit mask (K,)."""
+        hit = np.isfinite(ranges) & (ranges < self.max_range)
+        cast = self.caster.calc_range_repeat_angles(
+            np.ascontiguousarray(laser_poses(poses, self.laser_offset)), np.ascontiguousarray(angles[hit]),
+            threads=self.threads,
+        )
+        return np.abs(cast - ranges[hit][None, :]), hit
+
+    def agreement(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray) -> float:
+        """Share of the scan's non-saturated beams within the tolerance of the range cast from ``pose``.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            Robot pose, metres and radians.
+        ranges, angles : array_like, shape (K,)
+            Readings (metres) and beam angles relative to the laser heading (radians).
+        """
+        errors, hit = self._errors(np.asarray(pose, dtype=float)[None, :], np.asarray(ranges, float), np.asarray(angles, float))
+        return float(np.mean(errors[0] <= self.tolerance)) if hit.any() else 0.0
+
+    def best_nearby(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray,
+                    grid: np.ndarray) -> np.ndarray:
+        """Offset (3,) from ``grid`` (G, 3) whose pose fits the scan best (truncated squared error).
+
+        Ties go to the offset nearest to zero, so a flat cost keeps the estimate.
+        """
+        candidates = compose(np.asarray(pose, dtype=float)[None, :], grid)
+        errors, hit = self._errors(candidates, np.asarray(ranges, float), np.asarray(angles, float))
+        if not hit.any():
+            return np.zeros(3)
+        cost = np.minimum(errors, self.tolerance) ** 2
+        total = cost.mean(axis=1)
+        best = np.flatnonzero(total <= total.min() + 1e-12)
+        size = np.hypot(grid[best, 0], grid[best, 1]) + np.abs(grid[best, 2])
+        return grid[best[np.argmin(size)]]
+
+    def measure(self, poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray, first: int = 0,
+                search_every: int = 10, grid: np.ndarray | None = None) -> FitReport:
+        """Fit of scans ``first..S-1`` of a run.
+
+        Parameters
+        ----------
+        poses : array_like, shape (S, 3)
+            Estimated robot pose at each scan.
+        ranges : array_like, shape (S, K)
+            The scans' readings, metres.
+        angles : array_like, shape (K,)
+            Beam angles, radians.
+        first : int
+            First scan measured (e.g. the scan of convergence).
+        search_every : int
+            Run the local search on every this-many-th measured scan (it casts G rays per beam).
+        grid : ndarray, shape (G, 3), optional
+            Offsets of the local search; :func:`search_grid` by default.
+        """
+        grid = search_grid() if grid is None else grid
+        poses = np.asarray(poses, dtype=float)
+        ranges = np.asarray(ranges, dtype=float)
+        angles = np.asarray(angles, dtype=float)
+        scans = np.arange(first, len(poses))
+        agreement = np.array([self.agreement(poses[i], ranges[i], angles) for i in scans])
+        searched = scans[:: max(1, search_every)]
+        offsets = np.array([self.best_nearby(poses[i], ranges[i], angles, grid) for i in searched]).reshape(-1, 3)
+        return FitReport(scans, agreement, searched, offsets, self.tolerance)
