@@ -18,8 +18,15 @@ fractions = st.floats(0.0, 1.0)
 
 
 def point_in(grid: rangelib.OccupancyGrid, fu: float, fv: float) -> np.ndarray:
+    """World point at fractions (fu, fv) of the grid, nudged off cell boundaries and corners.
+
+    On a boundary the exact answer flips with the last bit of rounding (the point is in the
+    closed occupied square or just outside it), so hypothesis's favourite values 0, 0.5 and 1
+    would test rounding, not ray casting. Offsets by different irrationals also keep a segment
+    between two such points from passing exactly through a cell corner.
+    """
     h, w = grid.shape
-    return grid.cell_to_world(np.array([fu * w, fv * h]))
+    return grid.cell_to_world(np.array([fu * w + np.sqrt(2) * 1e-7, fv * h + np.sqrt(3) * 1e-7]))
 
 
 @settings(max_examples=60, deadline=None)

@@ -5,7 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
+#include <cstdint>
 
 namespace rangelib {
 
@@ -13,7 +13,10 @@ namespace rangelib {
 /// step of the major axis and so can pass diagonally between two occupied cells, this walk
 /// (Amanatides and Woo, "A Fast Voxel Traversal Algorithm", 1987) visits every cell the ray
 /// crosses, in order, and returns the exact distance to the boundary of the first occupied one.
-/// Cost is linear in the range; no precomputation.
+/// The per-step choice between the next column and the next row compares fixed-point integers
+/// (one-cycle adds instead of four-cycle floating-point ones on the loop's critical path); the
+/// distance returned is computed in floating point from the boundary actually crossed. Cost is
+/// linear in the range; no precomputation.
 class Bresenham : public Method {
  public:
   using Method::Method;
@@ -23,30 +26,43 @@ class Bresenham : public Method {
     const int w = g.width(), h = g.height();
     int c = std::clamp(int(std::floor(ray.x)), 0, w - 1);
     int r = std::clamp(int(std::floor(ray.y)), 0, h - 1);
-    if (g.occupied(r, c)) return 0.0;
-    constexpr double inf = std::numeric_limits<double>::infinity();
+    const std::uint8_t* cell = g.cells().data() + std::size_t(r) * w + c;
+    if (*cell) return 0.0;
     const int sc = ray.dx > 0 ? 1 : -1, sr = ray.dy > 0 ? 1 : -1;
-    const double dtc = ray.dx != 0 ? std::abs(1.0 / ray.dx) : inf;
-    const double dtr = ray.dy != 0 ? std::abs(1.0 / ray.dy) : inf;
-    // Distance along the ray to the next column and row boundary.
-    double tc = ray.dx != 0 ? (ray.dx > 0 ? c + 1 - ray.x : ray.x - c) * dtc : inf;
-    double tr = ray.dy != 0 ? (ray.dy > 0 ? r + 1 - ray.y : ray.y - r) * dtr : inf;
+    const std::ptrdiff_t row_step = ray.dy > 0 ? w : -std::ptrdiff_t(w);
+    // Distances along the ray to the next column / row boundary and between boundaries, in
+    // fixed point; an axis the ray (almost) does not move along gets a distance past any limit.
+    const auto fixed = [](double v) { return std::int64_t(std::min(v * kOne, double(kFar))); };
+    const double inv_dx = std::abs(1.0 / ray.dx), inv_dy = std::abs(1.0 / ray.dy);
+    std::int64_t tc = fixed((ray.dx > 0 ? c + 1 - ray.x : ray.x - c) * inv_dx);
+    std::int64_t tr = fixed((ray.dy > 0 ? r + 1 - ray.y : ray.y - r) * inv_dy);
+    const std::int64_t dtc = fixed(inv_dx), dtr = fixed(inv_dy), end = fixed(limit);
+    const int c_out = sc > 0 ? w : -1, r_out = sr > 0 ? h : -1;  // first index off the grid
     for (;;) {
-      double t;
       if (tc < tr) {
-        t = tc;
-        tc += dtc;
         c += sc;
-        if (c < 0 || c >= w) return kNoHit;
+        if (tc > end || c == c_out) return kNoHit;
+        cell += sc;
+        if (*cell) return exact(ray.x, ray.dx, sc > 0 ? c : c + 1, limit);
+        tc += dtc;
       } else {
-        t = tr;
-        tr += dtr;
         r += sr;
-        if (r < 0 || r >= h) return kNoHit;
+        if (tr > end || r == r_out) return kNoHit;
+        cell += row_step;
+        if (*cell) return exact(ray.y, ray.dy, sr > 0 ? r : r + 1, limit);
+        tr += dtr;
       }
-      if (t > limit) return kNoHit;
-      if (g.occupied(r, c)) return t;
     }
+  }
+
+ private:
+  static constexpr double kOne = 4294967296.0;           // 2^32 per cell
+  static constexpr std::int64_t kFar = std::int64_t(1) << 62;
+
+  /// Exact distance from p along direction d to the boundary coordinate b.
+  static double exact(double p, double d, double b, double limit) {
+    const double t = (b - p) / d;
+    return t <= limit ? t : kNoHit;
   }
 };
 
