@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -15,6 +16,9 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.transforms import Affine2D  # noqa: E402
 
 from localizer.maps import Map  # noqa: E402
+
+if TYPE_CHECKING:
+    from localizer.evaluate import Evaluation
 
 # Cell classes as drawn: free white, unknown light grey, occupied black.
 _FREE, _UNKNOWN, _OCCUPIED = 0, 1, 2
@@ -151,6 +155,62 @@ def plot_run(
         ax.legend(loc="upper right", markerscale=4)
         if title:
             ax.set_title(title)
+        fig.tight_layout()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = None, *, title: str | None = None) -> Path:
+    """Save the errors of a trajectory over time: position (m, log scale) and heading (deg).
+
+    With ``map``, a first panel shows the true and estimated trajectories on the map.
+
+    Parameters
+    ----------
+    path : path
+        The image file (PNG by its suffix).
+    evaluation : localizer.evaluate.Evaluation
+    map : Map, optional
+    title : str, optional
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    t = evaluation.times - evaluation.times[0]
+    converged = evaluation.convergence_time
+    panels = 3 if map is not None else 2
+    fig = plt.figure(figsize=(14 if map is not None else 9, 6), dpi=110)
+    grid = fig.add_gridspec(2, panels - 1 if map is not None else 1, width_ratios=[1.4, 1] if map is not None else None)
+    try:
+        if map is not None:
+            ax = fig.add_subplot(grid[:, 0])
+            draw_map(ax, map)
+            ax.plot(evaluation.truth[:, 0], evaluation.truth[:, 1], "-", color="tab:green", lw=1.5, label="ground truth")
+            ax.plot(evaluation.estimate[:, 0], evaluation.estimate[:, 1], "-", color="tab:red", lw=0.8, label="estimate")
+            ax.legend(loc="upper right")
+        column = 1 if map is not None else 0
+        ax_pos = fig.add_subplot(grid[0, column])
+        ax_head = fig.add_subplot(grid[1, column], sharex=ax_pos)
+        ax_pos.semilogy(t, np.maximum(evaluation.position_error, 1e-4), color="tab:blue", lw=1)
+        ax_pos.axhline(evaluation.convergence_threshold, color="grey", ls=":", label=f"{evaluation.convergence_threshold} m")
+        ax_pos.set_ylabel("position error (m)")
+        ax_head.plot(t, np.rad2deg(np.abs(evaluation.heading_error)), color="tab:orange", lw=1)
+        ax_head.set_yscale("symlog", linthresh=1.0)
+        ax_head.set_ylabel("heading error (deg)")
+        ax_head.set_xlabel("time (s)")
+        for ax in (ax_pos, ax_head):
+            if converged is not None:
+                ax.axvline(converged, color="tab:green", ls="--", lw=1, label=f"converged at {converged:.1f} s")
+            ax.grid(True, which="both", alpha=0.3)
+        ax_pos.legend(loc="upper right")
+        if title:
+            fig.suptitle(title)
         fig.tight_layout()
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path)

@@ -1,0 +1,49 @@
+"""``localizer eval``: errors of an estimated trajectory against ground truth (TUM files).
+
+Prints the figures; with ``--out DIR`` also writes ``DIR/eval.json`` and ``DIR/errors.png``
+(position and heading error over time).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from localizer.evaluate import CONVERGENCE_THRESHOLD, MATCH_TOLERANCE, RPE_DISTANCE, evaluate, format_report, write_metrics
+from localizer.trajectory import read_tum
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="compare an estimated trajectory with ground truth",
+        description="Match the poses of two TUM trajectories by timestamp (no alignment: both are in the "
+        "map frame) and report the absolute position and heading errors, the relative error over 1 m "
+        "and the time to convergence.",
+    )
+    parser.add_argument("--gt", required=True, type=Path, help="ground-truth trajectory (TUM)")
+    parser.add_argument("--est", required=True, type=Path, help="estimated trajectory (TUM)")
+    parser.add_argument("--out", type=Path, help="directory for eval.json and errors.png")
+    parser.add_argument("--tolerance", type=float, default=MATCH_TOLERANCE, help="largest timestamp gap of a match, s")
+    parser.add_argument("--threshold", type=float, default=CONVERGENCE_THRESHOLD, help="convergence threshold, metres")
+    parser.add_argument("--rpe-distance", type=float, default=RPE_DISTANCE, help="path length of the relative error, metres")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    evaluation = evaluate(
+        *read_tum(args.gt),
+        *read_tum(args.est),
+        tolerance=args.tolerance,
+        convergence_threshold=args.threshold,
+        rpe_distance=args.rpe_distance,
+    )
+    metrics = evaluation.metrics()
+    print(format_report(metrics))
+    if args.out is not None:
+        from localizer.plots import plot_errors
+
+        write_metrics(args.out / "eval.json", metrics)
+        plot_errors(args.out / "errors.png", evaluation)
+        print(f"wrote eval.json, errors.png in {args.out}")
+    return 0

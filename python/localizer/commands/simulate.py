@@ -1,0 +1,84 @@
+"""``localizer simulate``: a simulated drive with ground truth, written as a CMU log.
+
+Writes ``DIR/log.log`` (odometry and laser lines, replayable by ``localizer run``),
+``DIR/ground_truth.tum`` (the true robot-centre pose at each scan) and ``DIR/simulation.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from localizer.errors import LocalizerError
+from localizer.logs import CMU_LASER, LaserLayout
+from localizer.simulate import NOISE_LEVELS, SimulationConfig, simulate
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="simulate a drive through a map: CMU log + ground truth",
+        description="Drive a smooth collision-free path through MAP's free space and write the odometry "
+        "and laser scans as a CMU log (DIR/log.log) and the true poses (DIR/ground_truth.tum). Noise "
+        "levels are documented in localizer.simulate.",
+    )
+    parser.add_argument("--map", required=True, type=Path, help="map: ROS .yaml, CMU .dat[.gz], or an image")
+    parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of driving (default 60)")
+    parser.add_argument("--speed", type=float, default=1.0, help="top speed, m/s (default 1)")
+    parser.add_argument("--noise", choices=list(NOISE_LEVELS), default="some", help="odometry and scan noise level")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (path, noise)")
+    parser.add_argument("--beams", type=int, default=CMU_LASER.beams, help="laser beams per scan (default 180)")
+    parser.add_argument("--fov", type=float, default=CMU_LASER.fov, help="laser field of view, radians (default pi)")
+    parser.add_argument("--format", choices=["cmu"], default="cmu", help="log format (CMU robot logs)")
+    parser.add_argument("--kidnap-at", type=float, metavar="T", help="teleport the robot to a random free pose at T s")
+    parser.add_argument("--odometry-rate", type=float, default=40.0, help="odometry readings per second")
+    parser.add_argument("--scan-rate", type=float, default=10.0, help="scans per second")
+    parser.add_argument("--range-sigma", type=float, help="override the level's Gaussian range noise, metres")
+    parser.add_argument("--short-rate", type=float, help="override the level's share of short readings")
+    parser.add_argument("--max-rate", type=float, help="override the level's share of max-range dropouts")
+    parser.add_argument("--random-rate", type=float, help="override the level's share of uniform random readings")
+    parser.set_defaults(func=run)
+
+
+def config_from_args(args: argparse.Namespace) -> SimulationConfig:
+    """The simulation configuration the flags describe."""
+    if args.beams < 1 or not args.fov > 0:
+        raise LocalizerError("--beams must be >= 1 and --fov > 0")
+    config = SimulationConfig.with_noise(
+        args.noise,
+        duration=args.duration,
+        speed=args.speed,
+        odometry_rate=args.odometry_rate,
+        scan_rate=args.scan_rate,
+        laser=LaserLayout(args.beams, args.fov, CMU_LASER.offset, CMU_LASER.max_range),
+        kidnap_at=args.kidnap_at,
+    )
+    overrides = {
+        "sigma": args.range_sigma,
+        "short_rate": args.short_rate,
+        "max_rate": args.max_rate,
+        "random_rate": args.random_rate,
+    }
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    if overrides:
+        config = dataclasses.replace(config, scan_noise=dataclasses.replace(config.scan_noise, **overrides))
+    return config
+
+
+def run(args: argparse.Namespace) -> int:
+    from localizer.maps import load_map
+
+    config = config_from_args(args)
+    map = load_map(args.map)
+    sim = simulate(map, config, seed=args.seed)
+    sim.write(args.out)
+    distance = float(np.linalg.norm(np.diff(sim.truth[:, :2], axis=0), axis=1).sum())
+    print(
+        f"simulated {config.duration:.0f} s, {distance:.1f} m driven, {len(sim.scan_times)} scans of "
+        f"{config.laser.beams} beams, noise {args.noise}; wrote log.log, ground_truth.tum, simulation.json in {args.out}"
+    )
+    return 0
