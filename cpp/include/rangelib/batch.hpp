@@ -16,17 +16,20 @@ namespace rangelib {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// Range in cells of the grid ray from (x, y) along the unit direction (dx, dy) at grid heading
-/// theta, capped at the method's maximum range. The ray is first clipped to the closed grid
-/// rectangle (the world outside the grid is empty), so a method only ever sees rays that start
-/// inside the grid.
+/// theta, capped at the method's maximum range. A ray that starts outside the closed grid
+/// rectangle is first clipped to it (the world outside the grid is empty), so a method only
+/// ever sees rays that start inside the grid; each method stops where its ray leaves it.
 template <class M>
 double cast_grid(const M& m, double x, double y, double dx, double dy, double theta) {
   const double w = m.grid().width(), h = m.grid().height(), max_cells = m.max_cells();
-  double t0 = 0.0, t1 = max_cells;
+  if (x >= 0.0 && x <= w && y >= 0.0 && y <= h)  // starts inside: the method stops at the edge
+    return std::min(max_cells, m.cast(Ray{x, y, dx, dy, theta}, max_cells));
   // Slab clipping of the ray to [0, w] x [0, h].
+  double t0 = 0.0, t1 = max_cells;
   const auto clip = [&](double p, double d, double hi) {
     if (d == 0.0) return p >= 0.0 && p <= hi;
-    double a = (0.0 - p) / d, b = (hi - p) / d;
+    const double inv = 1.0 / d;
+    double a = -p * inv, b = (hi - p) * inv;
     if (a > b) std::swap(a, b);
     t0 = std::max(t0, a);
     t1 = std::min(t1, b);
