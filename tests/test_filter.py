@@ -1,0 +1,201 @@
+"""FilterConfig and ParticleFilter: configuration, initialization, weights, and tracking."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import rangelib
+
+from localizer.errors import LocalizerError
+from localizer.filter import FilterConfig, ParticleFilter
+from localizer.maps import Map, load_map
+from localizer.motion_model import compose
+from maps_for_tests import DATA
+
+
+@pytest.fixture(scope="module")
+def rooms() -> Map:
+    occupied = np.zeros((80, 120), bool)
+    occupied[[0, -1], :] = occupied[:, [0, -1]] = True
+    occupied[:50, 60] = True  # a wall with a gap
+    occupied[30:40, 20:30] = True
+    unknown = np.zeros_like(occupied)
+    unknown[60:, 90:] = True
+    return Map.from_occupancy(occupied, 0.05, (1.0, -2.0, 0.5), unknown=unknown)
+
+
+def test_config_round_trip_and_documentation():
+    config = FilterConfig()
+    assert config.method == "rm" and config.init_sigma_xy == 0.5 and config.init_sigma_theta == 0.4
+    assert FilterConfig.from_dict(config.to_dict()) == config
+    changed = FilterConfig.from_dict({"particles": 123, "laser_offset": [0.25, 0, 0], "metres_per_cell": 0.1, "squash": 1})
+    assert changed.particles == 123 and changed.laser_offset == (0.25, 0.0, 0.0) and changed.squash == 1.0
+    docs = FilterConfig.documentation()
+    assert set(docs) == {f.name for f in dataclasses.fields(FilterConfig)} and all(docs.values())
+    for key in ("update_min_d", "update_min_a", "resample_threshold", "beams", "seed", "threads", "max_range"):
+        assert key in docs
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ({"particle": 10}, "unknown filter parameter.*particle"),
+        ({"particles": 0}, "particles must be >= 1"),
+        ({"particles": 2.5}, "particles: bad value"),
+        ({"method": "magic"}, "method must be one of"),
+        ({"resampler": "lottery"}, "resampler"),
+        ({"resample_threshold": 1.5}, "resample_threshold"),
+        ({"deterministic": "yes"}, "deterministic: bad value"),
+        ({"odom_alpha1": -1}, "odom_alpha1 must be >= 0"),
+        ({"laser_offset": [1, 2]}, "laser_offset"),
+    ],
+)
+def test_bad_config(values, message):
+    with pytest.raises(LocalizerError, match=message):
+        FilterConfig.from_dict(values)
+
+
+def test_methods_map_to_rangelib(rooms):
+    assert isinstance(ParticleFilter(rooms, FilterConfig(method="bl", particles=10)).caster, rangelib.Bresenham)
+    assert isinstance(ParticleFilter(rooms, FilterConfig(method="rm", particles=10)).caster, rangelib.RayMarching)
+    for method, class_name in [("cddt", "CDDT"), ("pcddt", "CDDT"), ("glt", "GiantLUT")]:
+        if hasattr(rangelib, class_name):
+            assert isinstance(ParticleFilter(rooms, FilterConfig(method=method, particles=10)).caster, getattr(rangelib, class_name))
+        else:
+            with pytest.raises(LocalizerError, match=f"rangelib.{class_name}"):
+                ParticleFilter(rooms, FilterConfig(method=method, particles=10))
+
+
+def test_initialize_global_covers_free_space(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=20000))
+    pf.initialize_global()
+    assert pf.particles.shape == (20000, 3)
+    assert rooms.is_free(pf.particles[:, :2]).all()
+    rows, cols, _ = rooms.cell_index(pf.particles[:, :2])
+    assert len(np.unique(rows * rooms.shape[1] + cols)) > 0.6 * rooms.free.sum()  # spread over most cells
+    assert abs(np.mean(np.cos(pf.particles[:, 2]))) < 0.03 and abs(np.mean(np.sin(pf.particles[:, 2]))) < 0.03
+    np.testing.assert_allclose(pf.weights, 1 / 20000)
+
+
+def test_initialize_pose_statistics(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=50000, seed=1))
+    pf.initialize_pose([2.0, 1.0, 3.0])
+    np.testing.assert_allclose(pf.particles[:, :2].mean(axis=0), [2.0, 1.0], atol=0.01)
+    np.testing.assert_allclose(pf.particles[:, :2].std(axis=0), [0.5, 0.5], rtol=0.02)
+    heading_error = (pf.particles[:, 2] - 3.0 + np.pi) % (2 * np.pi) - np.pi
+    assert heading_error.std() == pytest.approx(0.4, rel=0.02)
+    assert np.all(np.abs(pf.particles[:, 2]) <= np.pi)
+    pf.initialize_pose([0.0, 0.0, 0.0], np.diag([0.01, 0.04, 0.0]))
+    np.testing.assert_allclose(pf.particles.std(axis=0), [0.1, 0.2, 0.0], rtol=0.02, atol=1e-12)
+
+
+def test_same_seed_same_run(rooms):
+    angles = np.linspace(-1.5, 1.5, 20)
+    scan = np.full(20, 2.0)
+    runs = []
+    for _ in range(2):
+        pf = ParticleFilter(rooms, FilterConfig(particles=500, seed=9, resample_threshold=1.0))
+        pf.initialize_pose([3.0, 1.0, 0.5])
+        pf.predict([0.1, 0.0, 0.05])
+        pf.update(scan, angles)
+        runs.append(pf.particles.copy())
+    np.testing.assert_array_equal(*runs)
+
+
+def test_update_normalizes_and_resamples(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=2000, resample_threshold=0.0))
+    pf.initialize_pose([3.0, 1.0, 0.5])
+    angles = np.linspace(-1.5, 1.5, 30)
+    scan = pf.caster.calc_range_repeat_angles(np.array([[3.0, 1.0, 0.5]]), angles)[0]
+    pf.update(scan, angles)
+    assert pf.weights.sum() == pytest.approx(1.0) and np.all(pf.weights >= 0)
+    assert 1.0 <= pf.ess < 2000 and pf.resamples == 0  # threshold 0: never resample
+    carried = pf.weights.copy()
+    pf.update(scan, angles)  # weights carry over: the second update sharpens them
+    assert effective(pf.weights) < effective(carried)
+    always = ParticleFilter(rooms, FilterConfig(particles=2000, resample_threshold=1.0))
+    always.initialize_pose([3.0, 1.0, 0.5])
+    always.update(scan, angles)
+    assert always.resamples == 1 and np.all(always.weights == 1 / 2000)
+
+
+def effective(weights):
+    return 1.0 / np.sum(weights**2)
+
+
+def test_tiny_likelihoods_do_not_underflow(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=1000, beams=0, squash=1.0, resample_threshold=0.0))
+    pf.initialize_pose([3.0, 1.0, 0.5])
+    angles = np.linspace(-np.pi, np.pi, 2000, endpoint=False)
+    far = np.full(2000, 0.0)  # every beam says "touching a wall": log-likelihoods of thousands below 0
+    pf.update(far, angles)
+    assert pf.weight_resets == 0
+    assert np.all(np.isfinite(pf.weights)) and pf.weights.sum() == pytest.approx(1.0) and pf.weights.max() < 1
+
+
+def test_all_nan_weights_reset_to_uniform(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=100, resample_threshold=0.0))
+    pf.initialize_pose([3.0, 1.0, 0.5])
+    pf.particles[:] = np.nan
+    pf.update(np.full(10, 1.0), np.linspace(-1, 1, 10))
+    assert pf.weight_resets == 1
+    np.testing.assert_array_equal(pf.weights, np.full(100, 1 / 100))
+    pf.particles[:50] = [3.0, 1.0, 0.5]  # some particles finite again: no reset
+    pf.update(np.full(10, 1.0), np.linspace(-1, 1, 10))
+    assert pf.weight_resets == 1 and pf.weights[50:].sum() == 0
+
+
+def test_deterministic_predict(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=10, deterministic=True))
+    pf.initialize_pose([3.0, 1.0, 0.5])
+    before = pf.particles.copy()
+    pf.predict([0.2, 0.1, 0.3])
+    np.testing.assert_allclose(pf.particles[:, :2], compose(before, np.array([0.2, 0.1, 0.3]))[:, :2], atol=1e-15)
+
+
+def straight_and_turn(step: float = 0.1, radius: float = 1.5) -> np.ndarray:
+    """Robot-frame increments: 11.5 m straight, a quarter turn to the right, 4 m straight."""
+    a = step / radius
+    arc = [radius * np.sin(a), -radius * (1 - np.cos(a)), -a]
+    return np.vstack([np.tile([step, 0.0, 0.0], (115, 1)), np.tile(arc, (int(round(np.pi / 2 / a)), 1)), np.tile([step, 0.0, 0.0], (40, 1))])
+
+
+def test_tracking_in_the_stata_basement():
+    """West along the basement's south corridor (heading pi: the +-pi seam), then north."""
+    stata = load_map(DATA / "mit-stata" / "basement_fixed.map.yaml")
+    rng = np.random.default_rng(0)
+    increments = straight_and_turn()
+    truth = [np.array([-20.0, -0.6, np.pi])]
+    for delta in increments:
+        truth.append(compose(truth[-1], delta))
+    truth = np.array(truth)
+    assert stata.is_free(truth[:, :2]).all()
+    # Odometry: 5% noise on every increment plus a small constant-size noise.
+    odometry = increments + rng.standard_normal(increments.shape) * (0.05 * np.abs(increments) + 0.005)
+
+    angles = np.linspace(-3 * np.pi / 4, 3 * np.pi / 4, 181)
+    offset = np.array([0.2, 0.0, 0.0])
+    truth_caster = rangelib.Bresenham(stata.grid, 15.0)
+    config = FilterConfig(particles=1000, max_range=15.0, laser_offset=tuple(offset), metres_per_cell=0.1, sigma_hit=3.0, threads=1)
+    pf = ParticleFilter(stata, config)
+    pf.initialize_pose(truth[0] + [0.1, -0.1, 0.05], np.diag([0.15**2, 0.15**2, 0.1**2]))
+    errors = []
+    for pose, delta in zip(truth[1:], odometry):
+        pf.predict(delta)
+        scan = truth_caster.calc_range_repeat_angles(compose(pose, offset)[None], angles)[0]
+        pf.update(np.clip(scan + rng.normal(0.0, 0.02, scan.shape), 0.0, 15.0), angles)
+        estimate = pf.estimate()
+        errors.append(np.hypot(*(estimate.pose[:2] - pose[:2])))
+        heading_error = abs((estimate.pose[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi)
+        assert heading_error < 0.1
+    errors = np.array(errors)
+    assert errors.max() < 0.2, errors.max()
+    assert np.median(errors) < 0.05
+    assert pf.weight_resets == 0
+    # Dead reckoning alone drifts further than the filter ever is from the truth.
+    dead = [truth[0]]
+    for delta in odometry:
+        dead.append(compose(dead[-1], delta))
+    assert np.hypot(*(dead[-1][:2] - truth[-1, :2])) > errors.max()
