@@ -71,7 +71,7 @@ class FilterConfig:
     beams: int = _param(60, "beams used per scan, 0 = all")
     beam_selection: str = _param("even", f"how beams are picked, one of {list(BEAM_SELECTIONS)}")
     drop_max_range: bool = _param(False, "ignore readings >= max_range instead of scoring them")
-    laser_offset: tuple[float, float, float] = _param((0.0, 0.0, 0.0), "laser pose (x, y, theta) in the robot frame, m, rad")
+    laser_offset: tuple[float, float, float] = _param((0.25, 0.0, 0.0), "laser pose (x, y, theta) in the robot frame, m, rad (the CMU robot's)")
     # --- resampling (Probabilistic Robotics 4.3.4)
     resampler: str = _param("systematic", f"resampling scheme, one of {list(RESAMPLERS)}")
     resample_threshold: float = _param(0.5, "resample when ESS < threshold * N (1.0 = always)")
