@@ -262,3 +262,12 @@ def write_cmu_log(path: str | Path, records: Iterable[Record]) -> int:
             out.write(format_cmu_line(record) + "\n")
             count += 1
     return count
+
+
+def count_scans(path: str | Path) -> int:
+    """Number of ``L`` lines of a log (a quick pass, for progress bars); malformed lines count too."""
+    with _open_text(Path(path)) as f:
+        try:
+            return sum(1 for line in f if line.lstrip().startswith("L"))
+        except (OSError, EOFError) as error:
+            raise LocalizerError(f"{path}: cannot read: {error}") from None

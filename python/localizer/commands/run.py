@@ -1,0 +1,140 @@
+"""``localizer run``: replay a CMU log through the particle filter in a map.
+
+Writes to the output directory: ``trajectory.tum`` (one estimate per scan, flushed as it goes),
+``summary.json``, ``trajectory.png`` and, with ``--animate``, ``replay.mp4`` (or ``.gif``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from localizer.errors import LocalizerError
+from localizer.logs import count_scans
+from localizer.maps import load_map
+from localizer.replay import ReplayResult, ReplayStep, replay_log
+from localizer.run_config import RunConfig, load_config
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "run",
+        help="localize the robot of a recorded log in a map",
+        description="Replay a CMU robot log (plain or .gz) through the particle filter in MAP. Without "
+        "--initial-pose the robot is localized globally (particles uniform over free space).",
+    )
+    parser.add_argument("--map", required=True, type=Path, help="map: ROS .yaml, CMU .dat[.gz], or an image")
+    parser.add_argument("--log", required=True, type=Path, help="CMU log (robotdata*.log[.gz])")
+    parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
+    parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`)")
+    parser.add_argument("--particles", type=int, help="number of particles")
+    parser.add_argument("--beams", type=int, help="beams per scan used by the sensor model (0 = all)")
+    parser.add_argument("--method", help="ray casting: bl, rm, cddt, pcddt or glt")
+    parser.add_argument("--seed", type=int, help="random seed")
+    parser.add_argument("--initial-pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
+                        help="start tracking around this map pose (metres, radians) instead of global localization")
+    parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
+    parser.add_argument("--animate", action="store_true", help="also write replay.mp4 (replay.gif without ffmpeg)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+    parser.add_argument("--skip-bad-lines", action="store_true", help="skip malformed log lines instead of stopping")
+    parser.set_defaults(func=run)
+
+
+def build_config(args: argparse.Namespace) -> RunConfig:
+    """The configuration: defaults, then the ``--config`` file, then the flags."""
+    config = load_config(args.config) if args.config is not None else RunConfig()
+    flags = {name: getattr(args, name) for name in ("particles", "beams", "method", "seed", "threads")}
+    return config.with_filter(**{k: v for k, v in flags.items() if v is not None})
+
+
+def _output_dir(path: Path) -> Path:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise LocalizerError(f"--out {path}: exists and is not a directory") from None
+    except OSError as error:
+        raise LocalizerError(f"--out {path}: cannot create: {error.strerror or error}") from None
+    return path
+
+
+def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, result: ReplayResult) -> None:
+    """summary.json: inputs, parameters and the run's figures."""
+    summary = {
+        "map": str(args.map),
+        "log": str(args.log),
+        "method": config.filter.method,
+        "particles": config.filter.particles,
+        "beams": config.filter.beams,
+        "initial_pose": list(args.initial_pose) if args.initial_pose else None,
+        **result.summary(),
+        "parameters": config.to_dict(),
+    }
+    path.write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def run(args: argparse.Namespace) -> int:
+    config = build_config(args)
+    if not args.log.is_file():
+        raise LocalizerError(f"--log {args.log}: no such file")
+    map = load_map(args.map)
+    out = _output_dir(args.out)
+
+    callbacks = []
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=count_scans(args.log), unit="scan", desc="localizing", dynamic_ncols=True)
+        callbacks.append(lambda step: bar.update(1))
+    recorder = None
+    if args.animate:
+        from localizer.animation import ReplayRecorder
+
+        recorder = ReplayRecorder(config.filter.laser_offset, config.laser.max_range, seed=config.filter.seed)
+        callbacks.append(recorder)
+
+    def on_scan(step: ReplayStep) -> None:
+        for callback in callbacks:
+            callback(step)
+
+    try:
+        result = replay_log(
+            map,
+            args.log,
+            config.filter,
+            laser=config.laser,
+            initial_pose=np.array(args.initial_pose) if args.initial_pose else None,
+            tum_path=out / "trajectory.tum",
+            skip_bad_lines=args.skip_bad_lines,
+            convergence=config.convergence,
+            on_scan=on_scan if callbacks else None,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+
+    write_summary(out / "summary.json", args, config, result)
+    from localizer.plots import plot_run
+    from localizer.scan_projection import scan_endpoints
+
+    last_scan = scan_endpoints(result.estimate.pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
+    title = f"{args.log.name}: {result.scans} scans, {config.filter.particles} particles"
+    plot_run(out / "trajectory.png", map, result.poses, result.particles, last_scan, estimate=result.estimate.pose, title=title)
+    video = recorder.save(out / "replay.mp4", map) if recorder is not None else None
+
+    if result.bad_lines:
+        print(f"localizer run: skipped {len(result.bad_lines)} malformed line(s), first at line {result.bad_lines[0]}", file=sys.stderr)
+    if not result.converged:
+        print("localizer run: warning: the estimate did not converge (see summary.json)", file=sys.stderr)
+    if not args.quiet:
+        x, y, theta = result.estimate.pose
+        converged = f"converged at scan {result.converged_scan}" if result.converged else "did not converge"
+        print(f"{result.scans} scans in {result.wall_seconds:.1f} s ({result.scans / result.wall_seconds:.0f} scans/s), "
+              f"{converged}; final pose x={x:.2f} m y={y:.2f} m theta={np.degrees(theta):.1f} deg")
+        outputs = ["trajectory.tum", "summary.json", "trajectory.png"] + ([video.name] if video else [])
+        print(f"wrote {', '.join(outputs)} in {out}")
+    return 0
