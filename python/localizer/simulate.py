@@ -353,8 +353,10 @@ def _timed(xy: np.ndarray, speed: float, max_turn_rate: float) -> tuple[np.ndarr
     times : (Q,) seconds from the start; poses : (Q, 3) with the heading unwrapped.
     """
     step = np.diff(xy, axis=0)
-    heading = np.unwrap(np.arctan2(step[:, 1], step[:, 0]))
-    heading = np.concatenate([heading[:1], heading])
+    direction = np.unwrap(np.arctan2(step[:, 1], step[:, 0]))
+    # At each point the mean direction of the segments before and after it: the chord of an arc
+    # runs along the mean of the tangents at its ends, so the robot moves along its heading.
+    heading = np.concatenate([direction[:1], (direction[:-1] + direction[1:]) / 2, direction[-1:]])
     dt = np.maximum(np.linalg.norm(step, axis=1) / speed, np.abs(np.diff(heading)) / max_turn_rate)
     return np.concatenate([[0.0], np.cumsum(dt)]), np.column_stack([xy, heading])
 
