@@ -20,6 +20,10 @@ from localizer.motion_model import wrap_angle
 
 ESTIMATORS = ("mean", "cluster")
 
+# One of each pair of opposite offsets of the 26-neighbourhood (the graph is undirected).
+_OFFSETS = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), axis=-1).reshape(-1, 3)
+_HALF_NEIGHBOURHOOD = _OFFSETS[14:]
+
 
 @dataclass(frozen=True)
 class Estimate:
@@ -48,18 +52,20 @@ def weighted_mean(particles: np.ndarray, weights: np.ndarray) -> np.ndarray:
 
     The heading is the circular mean ``atan2(sum w sin(theta), sum w cos(theta))``.
     """
+    # Reductions as sum(w * x): BLAS dot products stall when threads are oversubscribed.
     w = np.asarray(weights, dtype=float) / np.sum(weights)
-    xy = w @ particles[:, :2]
-    theta = np.arctan2(w @ np.sin(particles[:, 2]), w @ np.cos(particles[:, 2]))
-    return np.array([xy[0], xy[1], float(wrap_angle(theta))])
+    x, y = np.sum(w * particles[:, 0]), np.sum(w * particles[:, 1])
+    theta = np.arctan2(np.sum(w * np.sin(particles[:, 2])), np.sum(w * np.cos(particles[:, 2])))
+    return np.array([x, y, float(wrap_angle(theta))])
 
 
 def weighted_covariance(particles: np.ndarray, weights: np.ndarray, mean: np.ndarray) -> np.ndarray:
     """Weighted covariance (3, 3) of particles (N, 3) about ``mean`` (3,), heading differences wrapped."""
     w = np.asarray(weights, dtype=float) / np.sum(weights)
-    diff = particles - mean
-    diff[:, 2] = wrap_angle(diff[:, 2])
-    return (diff * w[:, None]).T @ diff
+    diff = np.ascontiguousarray((particles - mean).T)  # (3, N): one contiguous row per axis
+    diff[2] = wrap_angle(diff[2])
+    weighted = w * diff
+    return np.array([[np.sum(weighted[i] * diff[j]) for j in range(3)] for i in range(3)])
 
 
 def cluster_labels(particles: np.ndarray, cell_xy: float, cell_theta: float) -> np.ndarray:
@@ -78,9 +84,8 @@ def cluster_labels(particles: np.ndarray, cell_xy: float, cell_theta: float) -> 
     buckets, bucket_of = np.unique(keys, return_inverse=True)
     bi, bj, bk = buckets // theta_bins // size[1], buckets // theta_bins % size[1], buckets % theta_bins
 
-    offsets = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), axis=-1).reshape(-1, 3)
     sources, targets = [], []
-    for di, dj, dk in offsets:  # 27 neighbour offsets, each vectorized over all buckets
+    for di, dj, dk in _HALF_NEIGHBOURHOOD:  # 13 offsets, each vectorized over all buckets
         ni, nj, nk = bi + di, bj + dj, (bk + dk) % theta_bins
         valid = (ni >= 0) & (ni < size[0]) & (nj >= 0) & (nj < size[1])
         neighbour = (ni * size[1] + nj) * theta_bins + nk

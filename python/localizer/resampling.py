@@ -17,7 +17,7 @@ from localizer.errors import LocalizerError
 def effective_sample_size(weights: np.ndarray) -> float:
     """``1 / sum(w_i^2)`` of normalized weights (N,): N for equal weights, 1 for one particle."""
     weights = np.asarray(weights, dtype=float)
-    return float(1.0 / np.dot(weights, weights))
+    return float(1.0 / np.sum(weights * weights))  # not np.dot: BLAS stalls on oversubscribed cores
 
 
 def _pick(weights: np.ndarray, positions: np.ndarray) -> np.ndarray:
