@@ -48,6 +48,8 @@ def test_config_round_trip_and_documentation():
         ({"resampler": "lottery"}, "resampler"),
         ({"resample_threshold": 1.5}, "resample_threshold"),
         ({"deterministic": "yes"}, "deterministic: bad value"),
+        ({"squash": True}, "squash: bad value"),
+        ({"method": 3}, "method must be one of"),
         ({"odom_alpha1": -1}, "odom_alpha1 must be >= 0"),
         ({"laser_offset": [1, 2]}, "laser_offset"),
     ],
@@ -55,6 +57,13 @@ def test_config_round_trip_and_documentation():
 def test_bad_config(values, message):
     with pytest.raises(LocalizerError, match=message):
         FilterConfig.from_dict(values)
+
+
+def test_update_gates():
+    config = FilterConfig(update_min_d=0.2, update_min_a=0.5)
+    assert not config.update_due([0.1, 0.1, 0.3])
+    assert config.update_due([0.15, 0.15, 0.0]) and config.update_due([0.0, 0.0, -0.6])
+    assert FilterConfig(update_min_d=0.0, update_min_a=0.0).update_due([0.0, 0.0, 0.0])
 
 
 def test_methods_map_to_rangelib(rooms):

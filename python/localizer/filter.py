@@ -66,7 +66,7 @@ class FilterConfig:
     alpha_rand: float = _param(0.12, "mixture weight of random readings")
     short_model: str = _param("linear", f"short-reading model, one of {list(SHORT_MODELS)}")
     lambda_short: float = _param(0.05, "rate of the exponential short model, per table cell")
-    metres_per_cell: float | None = _param(None, "metres per table cell; None = the map resolution")
+    metres_per_cell: float = _param(0.0, "metres per table cell; 0 = the map resolution")
     squash: float = _param(1.0 / 2.2, "exponent on each beam's likelihood (overconfidence guard)")
     beams: int = _param(60, "beams used per scan, 0 = all")
     beam_selection: str = _param("even", f"how beams are picked, one of {list(BEAM_SELECTIONS)}")
@@ -99,7 +99,7 @@ class FilterConfig:
             (0.0 <= self.resample_threshold <= 1.0, "resample_threshold must be in [0, 1]"),
             (self.beams >= 0, "beams must be >= 0"),
             (self.squash > 0, "squash must be > 0"),
-            (self.metres_per_cell is None or self.metres_per_cell > 0, "metres_per_cell must be > 0"),
+            (self.metres_per_cell >= 0, "metres_per_cell must be >= 0 (0 = the map resolution)"),
             (len(self.laser_offset) == 3, "laser_offset must be (x, y, theta)"),
             (self.cluster_xy > 0 and self.cluster_theta > 0, "cluster_xy and cluster_theta must be > 0"),
         ]
@@ -130,16 +130,12 @@ class FilterConfig:
         for name, value in values.items():
             default = fields[name].default
             try:
+                if isinstance(value, bool) != isinstance(default, bool):  # bool is an int in Python
+                    raise TypeError
                 if name == "laser_offset":
                     converted[name] = tuple(float(v) for v in value)
-                elif value is None or default is None:
-                    converted[name] = None if value is None else float(value)
-                elif isinstance(default, bool):
-                    if not isinstance(value, bool):
-                        raise TypeError
-                    converted[name] = value
-                elif isinstance(default, int):
-                    if isinstance(value, bool) or float(value) != int(value):
+                elif isinstance(default, int) and not isinstance(default, bool):
+                    if float(value) != int(value):
                         raise TypeError
                     converted[name] = int(value)
                 else:
@@ -158,6 +154,15 @@ class FilterConfig:
     def documentation(cls) -> dict[str, str]:
         """One-line description of each parameter, by name."""
         return {f.name: f.metadata["doc"] for f in dataclasses.fields(cls)}
+
+    def update_due(self, since_update: np.ndarray) -> bool:
+        """Whether the robot moved enough for a sensor update (AMCL's update_min_d / update_min_a).
+
+        ``since_update`` (3,) is the odometry increment since the last update,
+        ``relative(odom_at_last_update, odom_now)``; zero gates update on every scan.
+        """
+        dx, dy, dtheta = np.asarray(since_update, dtype=float).reshape(3)
+        return bool(np.hypot(dx, dy) >= self.update_min_d or abs(dtheta) >= self.update_min_a)
 
     def motion_noise(self) -> MotionNoise | None:
         """The configured noise model, None when ``deterministic``."""

@@ -203,7 +203,7 @@ class SensorModel:
             beam_angles,
             observed,
             self.table,
-            metres_per_cell=cfg.metres_per_cell,
+            metres_per_cell=cfg.metres_per_cell or None,  # 0: the kernel uses the grid resolution
             sensor_offset=tuple(cfg.laser_offset),
             squash=cfg.squash,
             log=True,
