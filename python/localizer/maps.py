@@ -335,12 +335,15 @@ def _read_cmu_dat(path: Path) -> tuple[np.ndarray, float]:
         raise LocalizerError(f"{path}: header has no robot_specifications->resolution")
     res_line, res_text = header["resolution"]
     res_cm = _number(res_text, f"line {res_line}: resolution", path)
-    for key, cells in (("global_mapsize_x", size_x), ("global_mapsize_y", size_y)):
+    # Some beesoft writers swap global_mapsize_x and _y, so each may match either data size.
+    data_sizes_cm = np.array([size_x, size_y]) * res_cm
+    for key in ("global_mapsize_x", "global_mapsize_y"):
         if key in header:
             number, text = header[key]
-            if abs(_number(text, f"line {number}: {key}", path) - cells * res_cm) > 0.5 * res_cm:
+            if not np.isclose(_number(text, f"line {number}: {key}", path), data_sizes_cm, atol=0.5 * res_cm).any():
                 raise LocalizerError(
-                    f"{path}:{number}: {key} {text} cm disagrees with the data size {cells} cells x {res_cm:g} cm (line {start})"
+                    f"{path}:{number}: {key} {text} cm disagrees with the data size {size_y} x {size_x} cells "
+                    f"of {res_cm:g} cm announced on line {start}"
                 )
     body = lines[start : start + size_x]
     if len(body) < size_x:
