@@ -9,6 +9,7 @@ import rangelib
 from localizer.errors import LocalizerError
 
 # name -> (rangelib class name, keyword arguments)
+DISCRETIZED = ("cddt", "pcddt", "glt")  # methods with a theta_bins parameter
 METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "bl": ("Bresenham", {}),
     "rm": ("RayMarching", {}),
@@ -18,8 +19,10 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 
 
-def make_caster(grid: rangelib.OccupancyGrid, method: str, max_range: float) -> Any:
+def make_caster(grid: rangelib.OccupancyGrid, method: str, max_range: float, theta_bins: int = 0) -> Any:
     """The rangelib ray caster for ``method`` on ``grid``, capped at ``max_range`` metres.
+
+    ``theta_bins`` > 0 sets the heading discretization of CDDT / PCDDT / GLT (0: the class default).
 
     Raises
     ------
@@ -32,4 +35,6 @@ def make_caster(grid: rangelib.OccupancyGrid, method: str, max_range: float) -> 
     cls = getattr(rangelib, class_name, None)
     if cls is None:
         raise LocalizerError(f"method {method!r} needs rangelib.{class_name}, which this rangelib build does not have")
+    if theta_bins > 0 and method in DISCRETIZED:
+        kwargs = {**kwargs, "theta_bins": int(theta_bins)}
     return cls(grid, float(max_range), **kwargs)

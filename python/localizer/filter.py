@@ -43,6 +43,7 @@ class FilterConfig:
     particles: int = _param(5000, "number of particles N")
     method: str = _param("rm", f"ray-casting method, one of {list(METHODS)}")
     max_range: float = _param(20.0, "ray-casting range cap, metres (readings beyond count as max range)")
+    theta_bins: int = _param(0, "heading bins of cddt / pcddt / glt, 0 = rangelib's default")
     threads: int = _param(0, "worker threads of the ray-casting kernel, 0 = all cores")
     seed: int = _param(0, "seed of the filter's random generator")
     # --- motion model (Probabilistic Robotics 5.4)
@@ -91,6 +92,7 @@ class FilterConfig:
             (self.method in METHODS, f"method must be one of {list(METHODS)}"),
             (self.max_range > 0, "max_range must be > 0"),
             (self.threads >= 0, "threads must be >= 0"),
+            (self.theta_bins >= 0, "theta_bins must be >= 0"),
             (self.motion_model in MOTION_MODELS, f"motion_model must be one of {list(MOTION_MODELS)}"),
             (self.short_model in SHORT_MODELS, f"short_model must be one of {list(SHORT_MODELS)}"),
             (self.beam_selection in BEAM_SELECTIONS, f"beam_selection must be one of {list(BEAM_SELECTIONS)}"),
@@ -207,7 +209,9 @@ class ParticleFilter:
         self.config = config if config is not None else FilterConfig()
         n = self.config.particles
         self.rng = np.random.default_rng(self.config.seed)
-        self.caster = caster if caster is not None else make_caster(map.grid, self.config.method, self.config.max_range)
+        self.caster = caster if caster is not None else make_caster(
+            map.grid, self.config.method, self.config.max_range, self.config.theta_bins
+        )
         self.sensor_model = SensorModel(self.caster, self.config)
         self.motion_noise = self.config.motion_noise()
         self._resample = resampler(self.config.resampler)
