@@ -1,0 +1,101 @@
+"""``localizer demo``: simulate a drive, localize it globally, and check the result.
+
+With no arguments it needs no files: it builds the procedural floor of :mod:`localizer.demo_map`,
+simulates a 60 s drive with "some" noise (:mod:`localizer.simulate`), replays the log through the
+filter from a uniform initial cloud (:func:`localizer.replay.replay_log`, the loop of
+``localizer run``), evaluates the trajectory against the ground truth (:mod:`localizer.evaluate`)
+and writes into ``--out``: ``log.log``, ``ground_truth.tum``, ``simulation.json``,
+``trajectory.tum``, ``summary.json``, ``eval.json``, ``trajectory.png`` and ``errors.png``.
+Exits 1 if the filter does not localize the robot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+
+from localizer.errors import LocalizerError
+
+#: The demo's drive.
+DURATION = 60.0
+NOISE = "some"
+#: Filter settings of the demo on top of the run defaults: global localization on a whole floor
+#: needs a dense initial cloud; fewer beams and an update every 20 cm keep it fast.
+DEMO_FILTER = {"particles": 50_000, "beams": 30, "update_min_d": 0.2, "update_min_a": 0.2}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "demo",
+        help="simulate a drive on a generated floor and localize it globally",
+        description="Build a procedural office floor (or load --map), simulate a 60 s drive with 'some' "
+        "noise, localize the robot globally with the particle filter and compare with the ground truth. "
+        "Exits 1 if the filter fails to localize.",
+    )
+    parser.add_argument("--map", type=Path, help="use this map instead of the generated floor")
+    parser.add_argument("--out", type=Path, default=Path("demo"), help="output directory (default: demo)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the floor, the drive and the filter")
+    parser.add_argument("--particles", type=int, help=f"particles (default {DEMO_FILTER['particles']})")
+    parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from localizer.demo_map import build_demo_map
+    from localizer.evaluate import evaluate, write_metrics
+    from localizer.maps import load_map
+    from localizer.plots import plot_errors, plot_run
+    from localizer.replay import replay_log
+    from localizer.run_config import RunConfig
+    from localizer.scan_projection import scan_endpoints
+    from localizer.simulate import SimulationConfig, simulate
+    from localizer.trajectory import read_tum
+
+    start = time.perf_counter()
+    out = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise LocalizerError(f"--out {out}: cannot create: {error.strerror or error}") from None
+    map = load_map(args.map) if args.map is not None else build_demo_map(args.seed)
+    where = str(args.map) if args.map is not None else f"generated floor (seed {args.seed})"
+    h, w = map.shape
+    print(f"map: {where}, {w * map.resolution:.0f} x {h * map.resolution:.0f} m at {map.resolution * 100:.0f} cm")
+
+    sim_config = SimulationConfig.with_noise(NOISE, duration=DURATION)
+    sim = simulate(map, sim_config, seed=args.seed)
+    sim.write(out)
+    print(f"simulated {DURATION:.0f} s drive, noise '{NOISE}', {len(sim.scan_times)} scans")
+
+    overrides = dict(DEMO_FILTER, seed=args.seed, laser_offset=sim_config.laser.offset)
+    overrides.update({k: v for k, v in (("particles", args.particles), ("threads", args.threads)) if v is not None})
+    config = RunConfig().with_filter(**overrides)
+    result = replay_log(
+        map, out / "log.log", config.filter, laser=sim_config.laser, tum_path=out / "trajectory.tum", convergence=config.convergence
+    )
+    evaluation = evaluate(*read_tum(out / "ground_truth.tum"), *read_tum(out / "trajectory.tum"))
+    metrics = evaluation.metrics()
+    write_metrics(out / "eval.json", metrics)
+    (out / "summary.json").write_text(json.dumps({**result.summary(), "parameters": config.to_dict()}, indent=2) + "\n")
+    last_scan = scan_endpoints(result.estimate.pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
+    plot_run(out / "trajectory.png", map, result.poses, result.particles, last_scan, estimate=result.estimate.pose,
+             title=f"demo: global localization, {config.filter.particles} particles")
+    plot_errors(out / "errors.png", evaluation, map, title="demo: error against ground truth")
+
+    conv = metrics["convergence"]
+    after = metrics["after_convergence"]
+    print(f"localized {result.scans} scans with {config.filter.particles} particles, {config.filter.beams} beams "
+          f"in {result.wall_seconds:.1f} s")
+    if not conv["converged"]:
+        final = float(evaluation.position_error[-1])
+        print(f"FAILED: the estimate never stayed within {conv['threshold_m']} m of the truth (final error {final:.2f} m)")
+        return 1
+    print(f"converged after {conv['time_s']:.1f} s of driving; from then on position error rmse "
+          f"{after['ate_position_m']['rmse'] * 100:.1f} cm (max {after['ate_position_m']['max'] * 100:.1f} cm), "
+          f"heading rmse {after['ate_heading_deg']['rmse']:.2f} deg")
+    print(f"wrote trajectory.png, errors.png, eval.json, trajectory.tum, log.log in {out} "
+          f"(total {time.perf_counter() - start:.1f} s)")
+    return 0

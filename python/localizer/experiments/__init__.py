@@ -1,0 +1,1 @@
+"""Experiments that produce the project's measured tables (run as ``python -m localizer.experiments.<name>``)."""

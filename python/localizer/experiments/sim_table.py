@@ -1,0 +1,163 @@
+"""Accuracy of the filter against simulated ground truth: the table of issue 6.
+
+For each map, noise level and seed: simulate a drive (:mod:`localizer.simulate`), replay it
+through the filter (:func:`localizer.replay.replay_log`, the loop of ``localizer run``) once
+tracking from a Gaussian initial pose and once globally from a uniform cloud, and evaluate the
+trajectory (:mod:`localizer.evaluate`): time to convergence, position and heading RMSE after it.
+
+    python -m localizer.experiments.sim_table [--maps basement wean] [--seeds 0 1 2] [--json rows.json]
+
+Prints a Markdown table; each row says whether it meets :data:`THRESHOLDS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from localizer.evaluate import evaluate
+from localizer.maps import Map, load_map
+from localizer.replay import replay_log
+from localizer.run_config import RunConfig
+from localizer.simulate import NOISE_LEVELS, SimulationConfig, simulate
+from localizer.trajectory import read_tum
+
+DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data"
+MAPS = {
+    "basement": DATA / "mit-stata" / "basement_fixed.map.yaml",
+    "wean": DATA / "cmu-wean" / "wean.dat.gz",
+}
+#: Noise level -> (position RMSE m, heading RMSE deg) after convergence that a run must beat.
+THRESHOLDS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
+MODES = ("tracking", "global")
+#: Filter settings on top of the run defaults, per mode: global localization over a whole map
+#: needs a dense initial cloud.
+MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"particles": 20_000, "beams": 30}}
+
+
+@dataclass(frozen=True)
+class Row:
+    map: str
+    noise: str
+    seed: int
+    mode: str
+    particles: int
+    converged: bool
+    convergence_s: float | None
+    position_rmse_m: float | None
+    heading_rmse_deg: float | None
+    wall_s: float
+
+    @property
+    def passes(self) -> bool:
+        position, heading = THRESHOLDS[self.noise]
+        return (
+            self.converged
+            and self.position_rmse_m is not None
+            and self.position_rmse_m < position
+            and self.heading_rmse_deg < heading
+        )
+
+
+def run_case(
+    map: Map,
+    map_name: str,
+    noise: str,
+    seed: int,
+    mode: str,
+    *,
+    duration: float = 60.0,
+    filter_overrides: dict[str, Any] | None = None,
+    workdir: Path,
+) -> Row:
+    """Simulate one drive and localize it in one mode."""
+    sim_config = SimulationConfig.with_noise(noise, duration=duration)
+    sim = simulate(map, sim_config, seed=seed)
+    sim.write(workdir)
+    overrides = {**MODE_FILTER[mode], **(filter_overrides or {}), "seed": seed, "laser_offset": sim_config.laser.offset}
+    config = RunConfig().with_filter(**overrides)
+    initial = None
+    if mode == "tracking":
+        # Start from a pose drawn from the filter's own initial Gaussian around the truth.
+        f = config.filter
+        sigma = np.array([f.init_sigma_xy, f.init_sigma_xy, f.init_sigma_theta])
+        initial = sim.scan_truth[0] + np.random.default_rng(seed).normal(0.0, sigma)
+    tum = workdir / f"{mode}.tum"
+    result = replay_log(map, workdir / "log.log", config.filter, laser=sim_config.laser, initial_pose=initial, tum_path=tum)
+    metrics = evaluate(*read_tum(workdir / "ground_truth.tum"), *read_tum(tum)).metrics()
+    after = metrics["after_convergence"]
+    return Row(
+        map=map_name,
+        noise=noise,
+        seed=seed,
+        mode=mode,
+        particles=config.filter.particles,
+        converged=metrics["convergence"]["converged"],
+        convergence_s=metrics["convergence"]["time_s"],
+        position_rmse_m=after["ate_position_m"]["rmse"],
+        heading_rmse_deg=after["ate_heading_deg"]["rmse"],
+        wall_s=result.wall_seconds,
+    )
+
+
+def markdown(rows: list[Row]) -> str:
+    """The rows as a Markdown table."""
+
+    def num(value: float | None, scale: float = 1.0, digits: int = 1) -> str:
+        return "-" if value is None else f"{value * scale:.{digits}f}"
+
+    lines = [
+        "| map | noise | seed | mode | particles | converged after s | position RMSE cm | heading RMSE deg | wall s | meets target |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.map} | {r.noise} | {r.seed} | {r.mode} | {r.particles} | {num(r.convergence_s)} | "
+            f"{num(r.position_rmse_m, 100)} | {num(r.heading_rmse_deg, digits=2)} | {r.wall_s:.0f} | "
+            f"{'yes' if r.passes else 'NO'} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m localizer.experiments.sim_table", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--maps", nargs="+", default=list(MAPS), choices=list(MAPS))
+    parser.add_argument("--noise", nargs="+", default=list(NOISE_LEVELS), choices=list(NOISE_LEVELS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of each drive")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="filter parameters for every run")
+    parser.add_argument("--json", type=Path, help="also write the rows here")
+    args = parser.parse_args(argv)
+    overrides = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        overrides[key] = json.loads(value)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for map_name in args.maps:
+            map = load_map(MAPS[map_name])
+            for noise in args.noise:
+                for seed in args.seeds:
+                    for mode in args.modes:
+                        start = time.perf_counter()
+                        row = run_case(map, map_name, noise, seed, mode, duration=args.duration,
+                                       filter_overrides=overrides, workdir=Path(tmp) / f"{map_name}-{noise}-{seed}")
+                        rows.append(row)
+                        print(f"{row} {'ok' if row.passes else 'FAIL'} ({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
+                        if args.json is not None:
+                            args.json.write_text(json.dumps([r.__dict__ | {"passes": r.passes} for r in rows], indent=1) + "\n")
+    print(markdown(rows))
+    return 0 if all(r.passes for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
