@@ -1,29 +1,40 @@
 // The batched queries, written once for every method: world -> grid conversion, clipping to the
-// grid, the maximum range, non-finite queries, the beam fan and the fused sensor model.
+// grid, the maximum range, non-finite queries, the beam fan, interleaving and the fused sensor
+// model.
 #pragma once
 
 #include "rangelib/grid.hpp"
+#include "rangelib/method.hpp"
 #include "rangelib/parallel.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 namespace rangelib {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-/// Range in cells of the grid ray from (x, y) along the unit direction (dx, dy) at grid heading
-/// theta, capped at the method's maximum range. A ray that starts outside the closed grid
-/// rectangle is first clipped to it (the world outside the grid is empty), so a method only
-/// ever sees rays that start inside the grid; each method stops where its ray leaves it.
+/// A query in grid units, ready for a method.
+struct GridQuery {
+  enum Kind { kCast, kMiss, kInvalid } kind;  ///< cast it; it never meets the grid; not finite
+  Ray ray;       ///< start inside the closed grid rectangle (kCast only)
+  double t0;     ///< cells from the query's origin to `ray`'s start
+  double limit;  ///< cells the method needs to look along `ray`
+};
+
+/// The grid ray from (x, y) along the unit direction (dx, dy) at grid heading theta. A ray that
+/// starts outside the closed grid rectangle is clipped to it (the world outside the grid is
+/// empty), so a method only ever sees rays that start inside the grid; each method stops where
+/// its ray leaves the grid.
 template <class M>
-double cast_grid(const M& m, double x, double y, double dx, double dy, double theta) {
+GridQuery grid_query(const M& m, double x, double y, double dx, double dy, double theta) {
   const double w = m.grid().width(), h = m.grid().height(), max_cells = m.max_cells();
-  if (x >= 0.0 && x <= w && y >= 0.0 && y <= h)  // starts inside: the method stops at the edge
-    return std::min(max_cells, m.cast(Ray{x, y, dx, dy, theta}, max_cells));
+  if (x >= 0.0 && x <= w && y >= 0.0 && y <= h)  // starts inside: nothing to clip
+    return {GridQuery::kCast, {x, y, dx, dy, theta}, 0.0, max_cells};
   // Slab clipping of the ray to [0, w] x [0, h].
   double t0 = 0.0, t1 = max_cells;
   const auto clip = [&](double p, double d, double hi) {
@@ -35,19 +46,101 @@ double cast_grid(const M& m, double x, double y, double dx, double dy, double th
     t1 = std::min(t1, b);
     return true;
   };
-  if (!clip(x, dx, w) || !clip(y, dy, h) || !(t0 <= t1)) return max_cells;
-  const Ray ray{x + t0 * dx, y + t0 * dy, dx, dy, theta};
-  return std::min(max_cells, t0 + m.cast(ray, t1 - t0));
+  if (!clip(x, dx, w) || !clip(y, dy, h) || !(t0 <= t1)) return {GridQuery::kMiss, {}, 0.0, 0.0};
+  return {GridQuery::kCast, {x + t0 * dx, y + t0 * dy, dx, dy, theta}, t0, t1 - t0};
+}
+
+/// The query of a world ray (metres, radians).
+template <class M>
+GridQuery world_query(const M& m, double x, double y, double theta) {
+  if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(theta))
+    return {GridQuery::kInvalid, {}, 0.0, 0.0};
+  const Eigen::Vector2d p = m.grid().world_to_grid({x, y});
+  const double a = m.grid().world_to_grid_angle(theta);
+  return grid_query(m, p.x(), p.y(), std::cos(a), std::sin(a), a);
+}
+
+/// Methods written as a resumable walk declare `State`, `State begin(const Ray&, double limit)`
+/// and `bool step(State&, double& hit)` (true when done, with `hit` as `cast` would return it).
+template <class M, class = void>
+struct has_steps : std::false_type {};
+template <class M>
+struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
+
+/// Rays walked side by side by a stepped method; four measured best on ray marching.
+constexpr int kLanes = 4;
+
+/// Casts the queries query_at(0), ..., query_at(n - 1) (asked for in that order) and calls
+/// sink(i, range_metres) for each, NaN for an invalid query. A method with steps walks kLanes
+/// rays interleaved: a walk waits on a memory load every step, and independent walks side by
+/// side let the processor overlap those waits. Each result is the same as a lone cast's.
+template <class M, class QueryAt, class Sink>
+void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
+  const double max_cells = m.max_cells(), res = m.grid().resolution();
+  // Reports a query that needs no walking; true if it did.
+  const auto settle = [&](std::size_t i, const GridQuery& q) {
+    if (q.kind == GridQuery::kCast) return false;
+    sink(i, q.kind == GridQuery::kMiss ? max_cells * res : kNaN);
+    return true;
+  };
+  const auto finish = [&](std::size_t i, double t0, double hit) {
+    sink(i, std::min(max_cells, t0 + hit) * res);
+  };
+  if constexpr (!has_steps<M>::value) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const GridQuery q = query_at(i);
+      if (!settle(i, q)) finish(i, q.t0, m.cast(q.ray, q.limit));
+    }
+  } else {
+    struct Lane {
+      typename M::State state;
+      double t0;
+      std::size_t i;
+    };
+    // Queries are prepared a block at a time, then walked kLanes at a time.
+    constexpr std::size_t kBlock = 64;
+    GridQuery block[kBlock];
+    std::size_t index[kBlock];
+    for (std::size_t b = 0; b < n; b += kBlock) {
+      std::size_t count = 0;
+      for (std::size_t i = b; i < std::min(n, b + kBlock); ++i) {
+        block[count] = query_at(i);
+        if (!settle(i, block[count])) index[count++] = i;
+      }
+      // A fixed number of lanes, idle ones skipped, so the compiler unrolls the lane loop.
+      Lane lanes[kLanes];
+      bool busy[kLanes];
+      std::size_t next = 0;
+      int live = 0;
+      const auto start = [&](int l) {
+        busy[l] = next < count;
+        if (!busy[l]) return;
+        lanes[l] = {m.begin(block[next].ray, block[next].limit), block[next].t0, index[next]};
+        ++next;
+        ++live;
+      };
+      for (int l = 0; l < kLanes; ++l) start(l);
+      while (live > 0) {
+        for (int l = 0; l < kLanes; ++l) {
+          double hit;
+          if (busy[l] && m.step(lanes[l].state, hit)) {
+            finish(lanes[l].i, lanes[l].t0, hit);
+            --live;
+            start(l);
+          }
+        }
+      }
+    }
+  }
 }
 
 /// Range in metres of one world ray; NaN for a non-finite query.
 template <class M>
 double cast_world(const M& m, double x, double y, double theta) {
-  if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(theta)) return kNaN;
-  const OccupancyGrid& g = m.grid();
-  const Eigen::Vector2d p = g.world_to_grid({x, y});
-  const double a = g.world_to_grid_angle(theta);
-  return cast_grid(m, p.x(), p.y(), std::cos(a), std::sin(a), a) * g.resolution();
+  double range = kNaN;
+  cast_stream(m, 1, [&](std::size_t) { return world_query(m, x, y, theta); },
+              [&](std::size_t, double r) { range = r; });
+  return range;
 }
 
 /// Beam angles relative to the sensor heading, with their cosines and sines computed once per
@@ -63,27 +156,41 @@ struct BeamFan {
   std::vector<double> angle, c, s;
 };
 
-/// Calls sink(i, range_metres) for each beam of the fan from one world pose (NaN everywhere
-/// for a non-finite pose or angle).
-template <class M, class Sink>
-void cast_fan(const M& m, const Pose2& pose, const BeamFan& fan, Sink&& sink) {
-  const std::size_t k = fan.size();
-  if (!std::isfinite(pose.x) || !std::isfinite(pose.y) || !std::isfinite(pose.theta)) {
-    for (std::size_t i = 0; i < k; ++i) sink(i, kNaN);
-    return;
+/// The queries of the fans of beams from poses first, first + 1, ...: query k is beam k % K of
+/// pose first + k / K. Asked for in order, so each pose is converted to the grid once.
+template <class M>
+class FanQueries {
+ public:
+  FanQueries(const M& m, const BeamFan& fan, const Pose2* poses) : m_(m), fan_(fan), poses_(poses) {}
+
+  GridQuery operator()(std::size_t k) {
+    const std::size_t i = k / fan_.size(), j = k % fan_.size();
+    if (i != pose_) load(i);
+    if (!valid_ || !std::isfinite(fan_.angle[j])) return {GridQuery::kInvalid, {}, 0.0, 0.0};
+    const double dx = ca_ * fan_.c[j] - sa_ * fan_.s[j], dy = sa_ * fan_.c[j] + ca_ * fan_.s[j];
+    return grid_query(m_, p_.x(), p_.y(), dx, dy, a_ + fan_.angle[j]);
   }
-  const OccupancyGrid& g = m.grid();
-  const Eigen::Vector2d p = g.world_to_grid({pose.x, pose.y});
-  const double a = g.world_to_grid_angle(pose.theta), ca = std::cos(a), sa = std::sin(a);
-  for (std::size_t i = 0; i < k; ++i) {
-    if (!std::isfinite(fan.angle[i])) {
-      sink(i, kNaN);
-      continue;
-    }
-    const double dx = ca * fan.c[i] - sa * fan.s[i], dy = sa * fan.c[i] + ca * fan.s[i];
-    sink(i, cast_grid(m, p.x(), p.y(), dx, dy, a + fan.angle[i]) * g.resolution());
+
+ private:
+  void load(std::size_t i) {
+    pose_ = i;
+    const Pose2& q = poses_[i];
+    valid_ = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta);
+    if (!valid_) return;
+    p_ = m_.grid().world_to_grid({q.x, q.y});
+    a_ = m_.grid().world_to_grid_angle(q.theta);
+    ca_ = std::cos(a_);
+    sa_ = std::sin(a_);
   }
-}
+
+  const M& m_;
+  const BeamFan& fan_;
+  const Pose2* poses_;
+  std::size_t pose_ = std::size_t(-1);
+  bool valid_ = false;
+  Eigen::Vector2d p_;
+  double a_ = 0.0, ca_ = 0.0, sa_ = 0.0;
+};
 
 inline Pose2 pose_at(const double* poses, std::size_t i) {
   return {poses[3 * i], poses[3 * i + 1], poses[3 * i + 2]};
@@ -93,10 +200,13 @@ inline Pose2 pose_at(const double* poses, std::size_t i) {
 template <class M, class T>
 void calc_range_many(const M& m, const double* poses, std::size_t n, T* out, int threads) {
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
-    for (std::size_t i = b; i < e; ++i) {
-      const Pose2 p = pose_at(poses, i);
-      out[i] = T(cast_world(m, p.x, p.y, p.theta));
-    }
+    cast_stream(
+        m, e - b,
+        [&](std::size_t k) {
+          const Pose2 p = pose_at(poses, b + k);
+          return world_query(m, p.x, p.y, p.theta);
+        },
+        [&](std::size_t k, double r) { out[b + k] = T(r); });
   });
 }
 
@@ -104,10 +214,13 @@ void calc_range_many(const M& m, const double* poses, std::size_t n, T* out, int
 template <class M, class T>
 void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, const double* angles,
                               std::size_t k, T* out, int threads) {
+  if (k == 0) return;
   const BeamFan fan(angles, k);
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
-    for (std::size_t i = b; i < e; ++i)
-      cast_fan(m, pose_at(poses, i), fan, [&](std::size_t j, double r) { out[i * k + j] = T(r); });
+    std::vector<Pose2> chunk(e - b);
+    for (std::size_t i = b; i < e; ++i) chunk[i - b] = pose_at(poses, i);
+    cast_stream(m, (e - b) * k, FanQueries<M>(m, fan, chunk.data()),
+                [&](std::size_t q, double r) { out[b * k + q] = T(r); });
   });
 }
 
@@ -125,7 +238,9 @@ struct SensorModelParams {
 /// z_j = round(observed[j] / metres_per_cell), d_j = round(range_j / metres_per_cell), both
 /// clipped to [0, T - 1]; `table` is row-major T x T indexed [z, d]. Beams whose observed range
 /// is not finite are skipped. out[i] = squash * log L (log) or exp(squash * log L); NaN for a
-/// non-finite pose. No N x K array is formed: the K log-table rows are gathered once per batch.
+/// non-finite pose. No N x K array is formed: poses go through in blocks, and the K log-table
+/// rows are gathered once per batch. Each pose's sum runs in beam order, so results do not
+/// depend on the thread count.
 template <class M>
 void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
                        std::size_t k, const double* observed, const double* table, std::size_t t,
@@ -140,21 +255,33 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
     for (std::size_t d = 0; d < t; ++d) rows.push_back(std::log(table[z * t + d]));
   }
   const BeamFan fan(beam_angles.data(), beam_angles.size());
+  const std::size_t beams = fan.size();
   const double inv = 1.0 / params.metres_per_cell, top = double(t - 1);
   const Pose2& o = params.sensor_offset;
+  constexpr std::size_t kBlock = 64;  // poses per block: a small ranges buffer, still many lanes
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
-    for (std::size_t i = b; i < e; ++i) {
-      const Pose2 p = pose_at(poses, i);
-      const double c = std::cos(p.theta), s = std::sin(p.theta);
-      const Pose2 sensor{p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
-      double acc = 0.0;
-      cast_fan(m, sensor, fan, [&](std::size_t j, double r) {
-        // NaN ranges propagate: min/round keep NaN and the comparison below routes it to acc.
-        const double d = std::min(std::round(r * inv), top);
-        acc += d >= 0.0 ? rows[j * t + std::size_t(d)] : kNaN;
-      });
-      const double ll = params.squash * acc;
-      out[i] = params.log ? ll : std::exp(ll);
+    std::vector<Pose2> sensors(kBlock);
+    std::vector<double> ranges(kBlock * beams);
+    for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
+      const std::size_t count = std::min(kBlock, e - b0);
+      for (std::size_t i = 0; i < count; ++i) {
+        const Pose2 p = pose_at(poses, b0 + i);
+        const double c = std::cos(p.theta), s = std::sin(p.theta);
+        sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
+      }
+      cast_stream(m, count * beams, FanQueries<M>(m, fan, sensors.data()),
+                  [&](std::size_t q, double r) { ranges[q] = r; });
+      for (std::size_t i = 0; i < count; ++i) {
+        const Pose2& q = sensors[i];
+        double acc = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
+        for (std::size_t j = 0; j < beams; ++j) {
+          // A NaN range stays NaN through min and round and fails the comparison.
+          const double d = std::min(std::round(ranges[i * beams + j] * inv), top);
+          acc += d >= 0.0 ? rows[j * t + std::size_t(d)] : kNaN;
+        }
+        const double ll = params.squash * acc;
+        out[b0 + i] = params.log ? ll : std::exp(ll);
+      }
     }
   });
 }

@@ -44,4 +44,14 @@ class Method {
   double max_cells_;
 };
 
+/// `cast` of a method written as resumable steps (see has_steps in batch.hpp).
+template <class M>
+double cast_by_steps(const M& m, const Ray& ray, double limit) {
+  auto state = m.begin(ray, limit);
+  double hit;
+  while (!m.step(state, hit)) {
+  }
+  return hit;
+}
+
 }  // namespace rangelib

@@ -20,7 +20,8 @@ namespace rangelib {
 /// space, the answer of a traversal at the wall.
 ///
 /// The safe jump is stored per cell in whole cells, rounded down and saturated at 255, in one
-/// byte: a quarter of a float distance transform in cache, which is what a jump waits on.
+/// byte: a quarter of a float distance transform in cache, which is what a jump waits on. The
+/// march is written as resumable steps so that the batched calls interleave several rays.
 class RayMarching : public Method {
  public:
   RayMarching(std::shared_ptr<const OccupancyGrid> grid, double max_range)
@@ -33,39 +34,59 @@ class RayMarching : public Method {
 
   std::size_t memory_bytes() const { return jump_.size(); }
 
-  double cast(const Ray& ray, double limit) const {
+  /// A ray part-way through its march.
+  struct State {
+    Ray ray;
+    double inv_dx, inv_dy;  ///< 1 / direction, infinite along an axis the ray does not move on
+    double t, limit;        ///< cells marched so far, and how far to go
+    int c, r;               ///< the cell the ray is in
+  };
+
+  State begin(const Ray& ray, double limit) const {
     constexpr double inf = std::numeric_limits<double>::infinity();
     const OccupancyGrid& g = grid();
-    const int w = g.width();
-    const double inv_dx = ray.dx != 0 ? 1.0 / ray.dx : inf;
-    const double inv_dy = ray.dy != 0 ? 1.0 / ray.dy : inf;
-    int c = std::clamp(int(std::floor(ray.x)), 0, w - 1);
-    int r = std::clamp(int(std::floor(ray.y)), 0, g.height() - 1);
-    double t = 0.0;
-    for (;;) {
-      const std::size_t i = std::size_t(r) * w + c;
-      if (const int jump = jump_[i]) {
-        t += jump;
-        if (t > limit) return kNoHit;
-        c = int(std::floor(ray.x + t * ray.dx));
-        r = int(std::floor(ray.y + t * ray.dy));
-      } else {
-        if (g.cells()[i]) return t;
-        // Leave the current cell through the nearer of its column and row boundaries.
-        const double tc = ray.dx != 0 ? (c + (ray.dx > 0) - ray.x) * inv_dx : inf;
-        const double tr = ray.dy != 0 ? (r + (ray.dy > 0) - ray.y) * inv_dy : inf;
-        if (tc < tr) {
-          t = tc;
-          c += ray.dx > 0 ? 1 : -1;
-        } else {
-          t = tr;
-          r += ray.dy > 0 ? 1 : -1;
-        }
-        if (t > limit) return kNoHit;
-      }
-      if (!g.inside(r, c)) return kNoHit;
-    }
+    return {ray,
+            ray.dx != 0 ? 1.0 / ray.dx : inf,
+            ray.dy != 0 ? 1.0 / ray.dy : inf,
+            0.0,
+            limit,
+            std::clamp(int(std::floor(ray.x)), 0, g.width() - 1),
+            std::clamp(int(std::floor(ray.y)), 0, g.height() - 1)};
   }
+
+  /// One jump or one cell step; true when the march is over, with `hit` set as for `cast`.
+  bool step(State& s, double& hit) const {
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    const OccupancyGrid& g = grid();
+    const std::size_t i = std::size_t(s.r) * g.width() + s.c;
+    if (const int jump = jump_[i]) {
+      s.t += jump;
+      s.c = int(std::floor(s.ray.x + s.t * s.ray.dx));
+      s.r = int(std::floor(s.ray.y + s.t * s.ray.dy));
+    } else {
+      if (g.cells()[i]) {
+        hit = s.t;
+        return true;
+      }
+      // Leave the current cell through the nearer of its column and row boundaries.
+      const double tc = s.ray.dx != 0 ? (s.c + (s.ray.dx > 0) - s.ray.x) * s.inv_dx : inf;
+      const double tr = s.ray.dy != 0 ? (s.r + (s.ray.dy > 0) - s.ray.y) * s.inv_dy : inf;
+      if (tc < tr) {
+        s.t = tc;
+        s.c += s.ray.dx > 0 ? 1 : -1;
+      } else {
+        s.t = tr;
+        s.r += s.ray.dy > 0 ? 1 : -1;
+      }
+    }
+    if (s.t > s.limit || !g.inside(s.r, s.c)) {
+      hit = kNoHit;
+      return true;
+    }
+    return false;
+  }
+
+  double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
  private:
   static constexpr double kSqrt2 = 1.4142135623730951;
