@@ -191,7 +191,7 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
         if map is not None:
             ax = fig.add_subplot(grid[:, 0])
             draw_map(ax, map)
-            ax.plot(evaluation.truth[:, 0], evaluation.truth[:, 1], "-", color="tab:green", lw=1.5, label="ground truth")
+            ax.plot(evaluation.truth[:, 0], evaluation.truth[:, 1], "-", color="tab:green", lw=4, alpha=0.4, label="ground truth")
             ax.plot(evaluation.estimate[:, 0], evaluation.estimate[:, 1], "-", color="tab:red", lw=0.8, label="estimate")
             ax.legend(loc="upper right")
         column = 1 if map is not None else 0
