@@ -11,11 +11,12 @@ from __future__ import annotations
 import argparse
 import time
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import rangelib
 
-from localizer.casters import METHODS
+from localizer.casters import METHODS, make_caster
 from localizer.filter import FilterConfig, ParticleFilter
 from localizer.maps import Map, load_map
 from localizer.motion_model import compose
@@ -36,9 +37,9 @@ def median_time(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
-def bench_step(map_: Map, config: FilterConfig, pose: np.ndarray, init: str, repeats: int) -> dict[str, float]:
+def bench_step(map_: Map, config: FilterConfig, caster: Any, pose: np.ndarray, init: str, repeats: int) -> dict[str, float]:
     """Median seconds of a full step, of the sensor kernel alone, and of ``estimate()``."""
-    pf = ParticleFilter(map_, replace(config, resample_threshold=1.0))  # resample on every step
+    pf = ParticleFilter(map_, replace(config, resample_threshold=1.0), caster=caster)  # resample on every step
     scan = rangelib.Bresenham(map_.grid, config.max_range).calc_range_repeat_angles(
         compose(pose, np.array(config.laser_offset))[None], SCAN_ANGLES
     )[0]
@@ -84,12 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     pose = np.array(args.pose)
     print(f"map {args.map} {map_.shape}, K = {args.beams} beams, init {args.init}, max range {args.max_range} m, "
           f"median of {args.repeats}")
-    print(f"{'method':>7} {'threads':>7} {'N':>8} {'step ms':>9} {'Hz':>8} {'kernel ms':>10} {'Mrays/s':>8} {'estimate ms':>12}")
     for method in methods:
+        start = time.perf_counter()
+        caster = make_caster(map_.grid, method, args.max_range)
+        print(f"{method}: built in {time.perf_counter() - start:.2f} s")
+        print(f"{'method':>7} {'threads':>7} {'N':>8} {'step ms':>9} {'Hz':>8} {'kernel ms':>10} {'Mrays/s':>8} {'estimate ms':>12}")
         for threads in args.threads:
             for n in args.particles:
                 config = FilterConfig(particles=n, beams=args.beams, method=method, threads=threads, max_range=args.max_range)
-                t = bench_step(map_, config, pose, args.init, args.repeats)
+                t = bench_step(map_, config, caster, pose, args.init, args.repeats)
                 print(f"{method:>7} {threads:>7} {n:>8} {1e3 * t['step']:>9.2f} {1 / t['step']:>8.1f} "
                       f"{1e3 * t['kernel']:>10.2f} {n * args.beams / t['kernel'] / 1e6:>8.2f} {1e3 * t['estimate']:>12.2f}")
     return 0
