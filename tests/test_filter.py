@@ -114,7 +114,7 @@ def test_same_seed_same_run(rooms):
 
 
 def test_update_normalizes_and_resamples(rooms):
-    pf = ParticleFilter(rooms, FilterConfig(particles=2000, resample_threshold=0.0))
+    pf = ParticleFilter(rooms, FilterConfig(particles=2000, resample_threshold=0.0, laser_offset=(0.0, 0.0, 0.0)))
     pf.initialize_pose([3.0, 1.0, 0.5])
     angles = np.linspace(-1.5, 1.5, 30)
     scan = pf.caster.calc_range_repeat_angles(np.array([[3.0, 1.0, 0.5]]), angles)[0]
@@ -162,6 +162,26 @@ def test_deterministic_predict(rooms):
     before = pf.particles.copy()
     pf.predict([0.2, 0.1, 0.3])
     np.testing.assert_allclose(pf.particles[:, :2], compose(before, np.array([0.2, 0.1, 0.3]))[:, :2], atol=1e-15)
+
+
+def test_global_localization_in_rooms(rooms):
+    """From particles uniform over free space, a few scans while moving find the robot."""
+    config = FilterConfig(particles=5000, beams=30, max_range=8.0, laser_offset=(0.0, 0.0, 0.0), threads=1)
+    pf = ParticleFilter(rooms, config)
+    pf.initialize_global()
+    truth_caster = rangelib.Bresenham(rooms.grid, config.max_range)
+    angles = np.linspace(-np.pi, np.pi, 120, endpoint=False)
+    rng = np.random.default_rng(5)
+    pose = np.array([3.0, 1.0, 0.5])
+    for _ in range(30):
+        delta = np.array([0.05, 0.0, 0.05])
+        pose = compose(pose, delta)
+        pf.predict(delta)
+        pf.update(truth_caster.calc_range_repeat_angles(pose[None], angles)[0] + rng.normal(0.0, 0.01, 120), angles)
+    estimate = pf.estimate()
+    assert np.hypot(*(estimate.pose[:2] - pose[:2])) < 0.25
+    assert abs((estimate.pose[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi) < 0.1
+    assert estimate.weight > 0.9
 
 
 def straight_and_turn(step: float = 0.1, radius: float = 1.5) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -139,7 +140,7 @@ def test_max_range_readings_kept_or_dropped(box_map):
 
 def test_truth_scores_best(box_map):
     """A pose's own scan scores it above poses a few cells away."""
-    config = FilterConfig(beams=30, max_range=8.0)
+    config = FilterConfig(beams=30, max_range=8.0, laser_offset=(0.0, 0.0, 0.0))
     caster = rangelib.Bresenham(box_map.grid, config.max_range)
     model = SensorModel(caster, config)
     truth = np.array([2.0, 4.0, 0.3])
@@ -148,3 +149,7 @@ def test_truth_scores_best(box_map):
     others = truth + np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.0, -0.3, 0.0], [0.0, 0.0, 0.2]])
     w = model.weights(others, scan, angles)
     assert np.argmax(w) == 0
+    # With the laser 0.3 m ahead of the robot centre, the centre 0.3 m behind the truth fits best.
+    behind = np.vstack([others, truth - [0.3 * np.cos(0.3), 0.3 * np.sin(0.3), 0.0]])
+    shifted = SensorModel(caster, dataclasses.replace(config, laser_offset=(0.3, 0.0, 0.0))).weights(behind, scan, angles)
+    assert np.argmax(shifted) == len(behind) - 1
