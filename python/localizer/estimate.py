@@ -84,16 +84,14 @@ def cluster_labels(particles: np.ndarray, cell_xy: float, cell_theta: float) -> 
     buckets, bucket_of = np.unique(keys, return_inverse=True)
     bi, bj, bk = buckets // theta_bins // size[1], buckets // theta_bins % size[1], buckets % theta_bins
 
-    sources, targets = [], []
-    for di, dj, dk in _HALF_NEIGHBOURHOOD:  # 13 offsets, each vectorized over all buckets
-        ni, nj, nk = bi + di, bj + dj, (bk + dk) % theta_bins
-        valid = (ni >= 0) & (ni < size[0]) & (nj >= 0) & (nj < size[1])
-        neighbour = (ni * size[1] + nj) * theta_bins + nk
-        pos = np.minimum(np.searchsorted(buckets, neighbour), len(buckets) - 1)
-        hit = valid & (buckets[pos] == neighbour)
-        sources.append(np.flatnonzero(hit))
-        targets.append(pos[hit])
-    src, dst = np.concatenate(sources), np.concatenate(targets)
+    # Every bucket against each of its 13 forward neighbours at once: (M, 13) candidate keys.
+    ni = bi[:, None] + _HALF_NEIGHBOURHOOD[:, 0]
+    nj = bj[:, None] + _HALF_NEIGHBOURHOOD[:, 1]
+    nk = (bk[:, None] + _HALF_NEIGHBOURHOOD[:, 2]) % theta_bins
+    neighbour = (ni * size[1] + nj) * theta_bins + nk
+    pos = np.minimum(np.searchsorted(buckets, neighbour), len(buckets) - 1)
+    hit = (ni >= 0) & (ni < size[0]) & (nj >= 0) & (nj < size[1]) & (buckets[pos] == neighbour)
+    src, dst = np.nonzero(hit)[0], pos[hit]
     graph = coo_matrix((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(len(buckets),) * 2)
     _, bucket_label = connected_components(graph, directed=False)
     return bucket_label[bucket_of.reshape(-1)]
