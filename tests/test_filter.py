@@ -191,10 +191,11 @@ def straight_and_turn(step: float = 0.1, radius: float = 1.5) -> np.ndarray:
     return np.vstack([np.tile([step, 0.0, 0.0], (115, 1)), np.tile(arc, (int(round(np.pi / 2 / a)), 1)), np.tile([step, 0.0, 0.0], (40, 1))])
 
 
-def test_tracking_in_the_stata_basement():
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
+def test_tracking_in_the_stata_basement(seed):
     """West along the basement's south corridor (heading pi: the +-pi seam), then north."""
     stata = load_map(DATA / "mit-stata" / "basement_fixed.map.yaml")
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     increments = straight_and_turn()
     truth = [np.array([-20.0, -0.6, np.pi])]
     for delta in increments:
@@ -207,7 +208,9 @@ def test_tracking_in_the_stata_basement():
     angles = np.linspace(-3 * np.pi / 4, 3 * np.pi / 4, 181)
     offset = np.array([0.2, 0.0, 0.0])
     truth_caster = rangelib.Bresenham(stata.grid, 15.0)
-    config = FilterConfig(particles=1000, max_range=15.0, laser_offset=tuple(offset), metres_per_cell=0.1, sigma_hit=3.0, threads=1)
+    config = FilterConfig(
+        particles=1000, max_range=15.0, laser_offset=tuple(offset), metres_per_cell=0.1, sigma_hit=3.0, threads=1, seed=seed
+    )
     pf = ParticleFilter(stata, config)
     pf.initialize_pose(truth[0] + [0.1, -0.1, 0.05], np.diag([0.15**2, 0.15**2, 0.1**2]))
     errors = []
