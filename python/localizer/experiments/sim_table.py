@@ -38,8 +38,12 @@ MAPS = {
 #: Noise level -> (position RMSE m, heading RMSE deg) after convergence that a run must beat.
 THRESHOLDS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
 MODES = ("tracking", "global")
-#: Filter settings on top of the run defaults, per mode: global localization over a whole map
-#: needs a dense initial cloud.
+#: Filter settings on top of the run defaults for every run: a beam-model table that spans the
+#: whole 20 m ray-casting range (401 cells of 5 cm; the default of 201 cells of one map cell covers
+#: only 10 m on a 5 cm map, so a long corridor's far end tells the filter nothing and it drifts
+#: along the corridor).
+SIM_FILTER: dict[str, Any] = {"table_width": 401, "metres_per_cell": 0.05}
+#: ... and per mode: global localization over a whole map needs a dense initial cloud.
 MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"particles": 20_000, "beams": 30}}
 
 
@@ -82,7 +86,7 @@ def run_case(
     sim_config = SimulationConfig.with_noise(noise, duration=duration)
     sim = simulate(map, sim_config, seed=seed)
     sim.write(workdir)
-    overrides = {**MODE_FILTER[mode], **(filter_overrides or {}), "seed": seed, "laser_offset": sim_config.laser.offset}
+    overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {}), "seed": seed, "laser_offset": sim_config.laser.offset}
     config = RunConfig().with_filter(**overrides)
     initial = None
     if mode == "tracking":
