@@ -144,7 +144,7 @@ def plot_run(
     fig, ax = plt.subplots(figsize=(10, 10), dpi=120)
     try:
         draw_map(ax, map)
-        ax.scatter(particles[:, 0], particles[:, 1], s=1, c="tab:blue", alpha=0.3, lw=0, zorder=2, label="particles")
+        ax.scatter(particles[:, 0], particles[:, 1], s=3, c="tab:blue", alpha=0.4, lw=0, zorder=2, label="particles")
         if len(trajectory):
             ax.plot(trajectory[:, 0], trajectory[:, 1], "-", color="tab:green", lw=1.2, zorder=3, label="estimate")
         if scan_points is not None and len(scan_points):

@@ -5,6 +5,10 @@ Two measurements over the scans after convergence:
 - **beam agreement**: the share of a scan's non-saturated beams whose reading is within
   ``tolerance`` of the range ray cast from the estimated pose (exact ray marching, capped at the
   laser's saturation range);
+- **range residual**: the median of ``reading - cast`` over beams within ``residual_window`` of
+  their cast range, a systematic offset between the scans and the map (a map whose obstacles are
+  drawn thicker than they are makes every reading longer than the cast); the agreement is also
+  reported with that offset taken out, which shows how much of the shortfall is the offset;
 - **local search**: the pose on a small grid around the estimate (a few centimetres and a fraction
   of a degree apart) that fits the scan best, by the truncated squared range error
   ``mean(min(e^2, tolerance^2))``; its offset from the estimate says whether a clearly better pose
@@ -39,6 +43,10 @@ class FitReport:
         Offset ``(dx, dy, dtheta)`` of the best grid pose from the estimate, robot frame, m and rad.
     tolerance : float
         Metres.
+    median_residual : float
+        Median ``reading - cast`` of the beams within the residual window, metres.
+    corrected_agreement : ndarray, shape (S,)
+        The agreement of each scan once ``median_residual`` is subtracted from the readings.
     """
 
     scans: np.ndarray
@@ -46,6 +54,8 @@ class FitReport:
     searched: np.ndarray
     best_offsets: np.ndarray
     tolerance: float
+    median_residual: float = 0.0
+    corrected_agreement: np.ndarray | None = None
 
     def share_of_scans(self, min_agreement: float = 0.7) -> float:
         """Share of measured scans with at least ``min_agreement`` of their beams agreeing."""
@@ -68,6 +78,14 @@ class FitReport:
             "tolerance_m": self.tolerance,
             "median_agreement": float(np.median(self.agreement)) if self.agreement.size else None,
             f"share_of_scans_with_{min_agreement:g}_agreement": self.share_of_scans(min_agreement),
+            "median_residual_m": self.median_residual,
+            "median_agreement_without_residual": (
+                float(np.median(self.corrected_agreement)) if self.corrected_agreement is not None and self.agreement.size else None
+            ),
+            f"share_of_scans_with_{min_agreement:g}_agreement_without_residual": (
+                float(np.mean(self.corrected_agreement >= min_agreement))
+                if self.corrected_agreement is not None and self.agreement.size else None
+            ),
             "scans_searched": int(self.searched.size),
             "median_best_offset_m": self.median_offset_xy if self.searched.size else None,
             "median_best_offset_deg": float(np.degrees(self.median_offset_theta)) if self.searched.size else None,
@@ -97,24 +115,28 @@ class ScanFit:
         A beam agrees when its reading is within this of the cast range, metres.
     threads : int
         Ray-casting threads (0 = all cores).
+    residual_window : float
+        Beams within this of their cast range enter the median residual, metres.
     """
 
     def __init__(self, map: Map, max_range: float, laser_offset: np.ndarray, tolerance: float = 0.2,
-                 threads: int = 0) -> None:
+                 threads: int = 0, residual_window: float = 0.5) -> None:
         self.caster = rangelib.RayMarching(map.grid, float(max_range))
         self.max_range = float(max_range)
         self.laser_offset = np.asarray(laser_offset, dtype=float)
         self.tolerance = float(tolerance)
+        self.residual_window = float(residual_window)
         self.threads = threads
 
-    def _errors(self, poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """|reading - cast| (P, K) of one scan from robot poses (P, 3), and the hit mask (K,)."""
+    def _residuals(self, poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``reading - cast`` (P, K') of one scan's K' non-saturated beams from robot poses (P, 3),
+        and the mask (K,) of those beams."""
         hit = np.isfinite(ranges) & (ranges < self.max_range)
         cast = self.caster.calc_range_repeat_angles(
             np.ascontiguousarray(laser_poses(poses, self.laser_offset)), np.ascontiguousarray(angles[hit]),
             threads=self.threads,
         )
-        return np.abs(cast - ranges[hit][None, :]), hit
+        return ranges[hit][None, :] - cast, hit
 
     def agreement(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray) -> float:
         """Share of the scan's non-saturated beams within the tolerance of the range cast from ``pose``.
@@ -126,8 +148,8 @@ class ScanFit:
         ranges, angles : array_like, shape (K,)
             Readings (metres) and beam angles relative to the laser heading (radians).
         """
-        errors, hit = self._errors(np.asarray(pose, dtype=float)[None, :], np.asarray(ranges, float), np.asarray(angles, float))
-        return float(np.mean(errors[0] <= self.tolerance)) if hit.any() else 0.0
+        residuals, hit = self._residuals(np.asarray(pose, dtype=float)[None, :], np.asarray(ranges, float), np.asarray(angles, float))
+        return float(np.mean(np.abs(residuals[0]) <= self.tolerance)) if hit.any() else 0.0
 
     def best_nearby(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray,
                     grid: np.ndarray) -> np.ndarray:
@@ -136,10 +158,10 @@ class ScanFit:
         Ties go to the offset nearest to zero, so a flat cost keeps the estimate.
         """
         candidates = compose(np.asarray(pose, dtype=float)[None, :], grid)
-        errors, hit = self._errors(candidates, np.asarray(ranges, float), np.asarray(angles, float))
+        residuals, hit = self._residuals(candidates, np.asarray(ranges, float), np.asarray(angles, float))
         if not hit.any():
             return np.zeros(3)
-        cost = np.minimum(errors, self.tolerance) ** 2
+        cost = np.minimum(np.abs(residuals), self.tolerance) ** 2
         total = cost.mean(axis=1)
         best = np.flatnonzero(total <= total.min() + 1e-12)
         size = np.hypot(grid[best, 0], grid[best, 1]) + np.abs(grid[best, 2])
@@ -169,7 +191,15 @@ class ScanFit:
         ranges = np.asarray(ranges, dtype=float)
         angles = np.asarray(angles, dtype=float)
         scans = np.arange(first, len(poses))
-        agreement = np.array([self.agreement(poses[i], ranges[i], angles) for i in scans])
+        residuals = [self._residuals(poses[i][None, :], ranges[i], angles)[0][0] for i in scans]
+        near = np.concatenate([r[np.abs(r) <= self.residual_window] for r in residuals] + [np.empty(0)])
+        offset = float(np.median(near)) if near.size else 0.0
+
+        def share(r: np.ndarray, shift: float) -> float:
+            return float(np.mean(np.abs(r - shift) <= self.tolerance)) if r.size else 0.0
+
+        agreement = np.array([share(r, 0.0) for r in residuals])
+        corrected = np.array([share(r, offset) for r in residuals])
         searched = scans[:: max(1, search_every)]
         offsets = np.array([self.best_nearby(poses[i], ranges[i], angles, grid) for i in searched]).reshape(-1, 3)
-        return FitReport(scans, agreement, searched, offsets, self.tolerance)
+        return FitReport(scans, agreement, searched, offsets, self.tolerance, offset, corrected)
