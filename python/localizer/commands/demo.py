@@ -23,8 +23,8 @@ from localizer.errors import LocalizerError
 DURATION = 60.0
 NOISE = "some"
 #: Filter settings of the demo on top of the run defaults: global localization on a whole floor
-#: needs a dense initial cloud; fewer beams and an update every 20 cm keep it fast.
-DEMO_FILTER = {"particles": 50_000, "beams": 30, "update_min_d": 0.2, "update_min_a": 0.2}
+#: needs a dense initial cloud; few beams and an update every 40 cm (or 0.3 rad) keep it fast.
+DEMO_FILTER = {"particles": 50_000, "beams": 20, "update_min_d": 0.4, "update_min_a": 0.3}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
