@@ -20,6 +20,9 @@ add_library(rangelib STATIC
   cpp/src/grid.cpp
   cpp/src/edt.cpp
   cpp/src/parallel.cpp
+  cpp/src/cddt.cpp
+  cpp/src/giant_lut.cpp
+  cpp/src/structure_file.cpp
 )
 target_include_directories(rangelib PUBLIC cpp/include)
 target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)

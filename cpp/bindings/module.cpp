@@ -1,13 +1,18 @@
 // Python bindings: argument checking and conversion only; the work is in the headers.
 #include "rangelib/batch.hpp"
 #include "rangelib/bresenham.hpp"
+#include "rangelib/cddt.hpp"
+#include "rangelib/giant_lut.hpp"
 #include "rangelib/ray_marching.hpp"
+#include "rangelib/structure_file.hpp"
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
 
 #include <array>
+#include <filesystem>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -175,6 +180,10 @@ ndarray, shape (N,), float64
     Per-pose (log-)likelihoods; NaN for a non-finite pose.)";
 
 using Triple = std::array<double, 3>;
+
+// Default heading bins, from the measurements in notes/cddt.md.
+constexpr int kDefaultCddtBins = 720;
+constexpr int kDefaultLutBins = 108;
 Pose2 to_pose(const Triple& t) { return {t[0], t[1], t[2]}; }
 
 /// Binds the queries every method shares; the caller adds the constructor.
@@ -309,6 +318,13 @@ py::array_t<double> map_points(const py::object& obj, const char* name, F&& f) {
 
 PYBIND11_MODULE(_rangelib, m) {
   m.doc() = "rangelib: fast 2D ray casting on occupancy grids (C++ core).";
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const FileError& e) {
+      PyErr_SetString(PyExc_OSError, e.what());
+    }
+  });
 
   py::class_<OccupancyGrid, std::shared_ptr<OccupancyGrid>>(m, "OccupancyGrid", R"(An occupancy grid in the world.
 
@@ -389,4 +405,125 @@ max_range : float
       .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range) {
              return RayMarching(const_grid(g), max_range);
            }), py::arg("grid"), py::arg("max_range"));
+
+  bind_method<CDDT>(m, "CDDT", R"(Compressed Directional Distance Transform (CDDT / PCDDT).
+
+For each of ``theta_bins`` headings, the obstacle intervals crossed by lines parallel to it,
+one line per cell of width; a query takes the nearest heading bin and the nearest line and is
+one binary search. Error comes only from that discretization (measured in notes/cddt.md and
+asserted in tests/test_cddt.py).
+
+Parameters
+----------
+grid : OccupancyGrid
+max_range : float
+    Maximum range, metres.
+theta_bins : int
+    Heading bins over the full turn (>= 1). The default is the accurate operating point; 108
+    is the CDDT paper's (and range_libc's) setting.
+prune : bool
+    Prune at once (see ``prune``).)")
+      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range, int theta_bins,
+                       bool prune, int lines_per_cell) {
+             py::gil_scoped_release release;
+             CDDT cddt(const_grid(g), max_range, theta_bins, lines_per_cell);
+             if (prune) cddt.prune();
+             return cddt;
+           }), py::arg("grid"), py::arg("max_range"), py::arg("theta_bins") = kDefaultCddtBins,
+           py::arg("prune") = false, py::arg("lines_per_cell") = 1)
+      .def("prune", [](CDDT& self, const py::object& free_obj) -> CDDT& {
+             std::vector<std::uint8_t> free;
+             if (!free_obj.is_none()) {
+               py::array a = py::array::ensure(free_obj);
+               if (!a || a.ndim() != 2 || a.shape(0) != self.grid().height() ||
+                   a.shape(1) != self.grid().width())
+                 throw py::value_error("free must be a bool array of the grid's shape (" +
+                                       std::to_string(self.grid().height()) + ", " +
+                                       std::to_string(self.grid().width()) + ")");
+               const py::array nonzero = py::module_::import("numpy").attr("not_equal")(a, 0);
+               auto bytes = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(nonzero);
+               free.assign(bytes.data(), bytes.data() + bytes.size());
+             }
+             py::gil_scoped_release release;
+             self.prune(free);
+             return self;
+           }, py::arg("free") = py::none(), py::return_value_policy::reference_internal,
+           R"(Removes the intervals that no query starting in a free cell answers with (PCDDT), in place.
+
+Parameters
+----------
+free : array_like, shape (H, W), bool, optional
+    Cells queries may start in (e.g. a map's known free space); by default every unoccupied
+    cell. Answers to queries starting in these cells stay identical; other answers may not.
+
+Returns
+-------
+CDDT
+    ``self``. With the default ``free`` nothing can be removed, because touching obstacle
+    cells are already merged into one interval and every gap between intervals is crossed
+    through free cells; a smaller ``free`` prunes the intervals only it reaches.)")
+      .def_property_readonly("pruned", &CDDT::pruned, "Whether ``prune`` has run.")
+      .def_property_readonly("theta_bins", &CDDT::theta_bins, "Heading bins over the full turn.")
+      .def_property_readonly("intervals", &CDDT::intervals, "Obstacle intervals stored.")
+      .def_property_readonly("memory_bytes", &CDDT::memory_bytes,
+                             "Bytes of the structure (the grid it shares not counted).")
+      .def("save", [](const CDDT& self, const std::filesystem::path& path) {
+             self.save(path.string());
+           }, py::arg("path"), R"(Writes the structure to ``path`` (with the grid's shape, resolution,
+origin and a hash of its cells, so that ``load`` can refuse another grid).)")
+      .def_static("load", [](const std::filesystem::path& path, const std::shared_ptr<OccupancyGrid>& g) {
+             return CDDT::load(path.string(), const_grid(g));
+           }, py::arg("path"), py::arg("grid"), R"(Loads a structure written by ``save``.
+
+Parameters
+----------
+path : str or os.PathLike
+grid : OccupancyGrid
+    The grid it was built for.
+
+Raises
+------
+ValueError
+    The file is not a CDDT file, or was built for a grid of another shape, resolution,
+    origin or content.
+OSError
+    The file cannot be read.)");
+
+  bind_method<GiantLUT>(m, "GiantLUT", R"(Giant lookup table (GLT): a range per cell and heading bin.
+
+Ranges from each cell's centre are stored as uint16 (``2 * H * W * theta_bins`` bytes); a query
+takes the nearest heading bin and corrects for its offset from the cell's centre.
+
+Parameters
+----------
+grid : OccupancyGrid
+max_range : float
+    Maximum range, metres.
+theta_bins : int
+    Heading bins over the full turn (>= 1).
+max_bytes : int
+    Memory budget; a table (plus build scratch) above it raises ValueError before anything
+    is allocated. Default 4 GiB.)")
+      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range, int theta_bins,
+                       std::size_t max_bytes) {
+             py::gil_scoped_release release;
+             return GiantLUT(const_grid(g), max_range, theta_bins, max_bytes);
+           }), py::arg("grid"), py::arg("max_range"), py::arg("theta_bins") = kDefaultLutBins,
+           py::arg("max_bytes") = GiantLUT::kDefaultMaxBytes)
+      .def_static("build_bytes", [](const std::shared_ptr<OccupancyGrid>& g, int theta_bins) {
+             AngleBins check(theta_bins);
+             return GiantLUT::build_bytes(*g, check.count());
+           }, py::arg("grid"), py::arg("theta_bins") = kDefaultLutBins,
+           "Bytes a build needs (table plus scratch), compared with ``max_bytes``.")
+      .def_property_readonly("theta_bins", &GiantLUT::theta_bins, "Heading bins over the full turn.")
+      .def_property_readonly("memory_bytes", &GiantLUT::memory_bytes,
+                             "Bytes of the table (the grid it shares not counted).")
+      .def("save", [](const GiantLUT& self, const std::filesystem::path& path) {
+             self.save(path.string());
+           }, py::arg("path"), "Writes the table to ``path`` (see ``CDDT.save``).")
+      .def_static("load", [](const std::filesystem::path& path, const std::shared_ptr<OccupancyGrid>& g,
+                             std::size_t max_bytes) {
+             return GiantLUT::load(path.string(), const_grid(g), max_bytes);
+           }, py::arg("path"), py::arg("grid"), py::arg("max_bytes") = GiantLUT::kDefaultMaxBytes,
+           "Loads a table written by ``save`` for ``grid`` (errors as ``CDDT.load``).");
 }

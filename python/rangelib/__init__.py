@@ -5,6 +5,13 @@ The ray casters share one batched API (``calc_range``, ``calc_range_many``,
 (metres, radians); the work is done in C++ with the GIL released.
 """
 
-from rangelib._rangelib import Bresenham, OccupancyGrid, RayMarching, hardware_threads
+from rangelib._rangelib import (
+    CDDT,
+    Bresenham,
+    GiantLUT,
+    OccupancyGrid,
+    RayMarching,
+    hardware_threads,
+)
 
-__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "hardware_threads"]
+__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "hardware_threads"]

@@ -1,0 +1,77 @@
+// Files holding a built structure (CDDT, GiantLUT) so that a slow build is paid once. The header
+// records what the structure was built for, and loading refuses a file built for another grid.
+#pragma once
+
+#include "rangelib/grid.hpp"
+
+#include <cstdint>
+#include <fstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace rangelib {
+
+/// A file could not be opened, read or written (Python: OSError).
+struct FileError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// 64-bit FNV-1a hash of the grid's shape and cells: a built structure is valid for one grid.
+std::uint64_t grid_hash(const OccupancyGrid& grid);
+
+/// The parameters a structure was built with, besides its grid.
+struct StructureParams {
+  double max_range;      ///< metres
+  int theta_bins;
+  std::uint32_t flags;   ///< per kind (CDDT: bit 0 = pruned)
+};
+
+/// Writes a structure file: a header (magic, `kind`, format version, grid shape, resolution,
+/// origin, grid hash, `params`), then the arrays the caller writes with `write`. Native byte
+/// order (little-endian on the machines we build for).
+class StructureWriter {
+ public:
+  StructureWriter(const std::string& path, const char* kind, const OccupancyGrid& grid,
+                  const StructureParams& params);
+  template <class T, class Alloc>
+  void write(const std::vector<T, Alloc>& a) {
+    const std::uint64_t n = a.size();
+    raw(&n, sizeof n);
+    raw(a.data(), n * sizeof(T));
+  }
+  /// Flushes and closes; throws FileError if anything failed.
+  void close();
+
+ private:
+  void raw(const void* p, std::size_t bytes);
+  std::string path_;
+  std::ofstream out_;
+};
+
+/// Reads a structure file written by StructureWriter for `grid`. The constructor throws
+/// std::invalid_argument when the file is not a `kind` structure file or was built for a grid
+/// of another shape, resolution, origin or content, saying which.
+class StructureReader {
+ public:
+  StructureReader(const std::string& path, const char* kind, const OccupancyGrid& grid);
+  const StructureParams& params() const { return params_; }
+  template <class T>
+  std::vector<T> read() {
+    std::uint64_t n = 0;
+    raw(&n, sizeof n);
+    if (n > remaining_ / sizeof(T)) throw std::invalid_argument(path_ + ": file is truncated");
+    std::vector<T> a(n);
+    raw(a.data(), n * sizeof(T));
+    return a;
+  }
+
+ private:
+  void raw(void* p, std::size_t bytes);
+  std::string path_;
+  std::ifstream in_;
+  std::uint64_t remaining_ = 0;
+  StructureParams params_{};
+};
+
+}  // namespace rangelib

@@ -1,0 +1,259 @@
+#include "rangelib/cddt.hpp"
+
+#include "rangelib/structure_file.hpp"
+
+#include <limits>
+#include <stdexcept>
+
+namespace rangelib {
+namespace {
+
+constexpr char kKind[] = "CDDT";
+constexpr std::uint32_t kPrunedFlag = 1;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kTouch = 1e-4;  // chords this close come from cells sharing a boundary
+constexpr double kSMargin = 1.0;  // cells of coordinate range kept beyond the grid's corners
+
+/// Range [lo, hi] of t over which the line p0 + t d stays in the slab [a, a + 1] of one
+/// coordinate (p0 and d that coordinate of the line's point and direction).
+void slab(double p0, double d, double a, double& lo, double& hi) {
+  if (d == 0.0) {
+    if (p0 < a || p0 > a + 1) lo = kInf;
+    return;
+  }
+  double t0 = (a - p0) / d, t1 = (a + 1 - p0) / d;
+  if (t0 > t1) std::swap(t0, t1);
+  lo = std::max(lo, t0);
+  hi = std::min(hi, t1);
+}
+
+}  // namespace
+
+CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
+           int lines_per_cell)
+    : Method(std::move(grid), max_range),
+      bins_(theta_bins),
+      lines_per_cell_(lines_per_cell),
+      occupied_(this->grid()) {
+  if (lines_per_cell < 1 || lines_per_cell > 16)
+    throw std::invalid_argument("lines_per_cell must be in 1..16, got " +
+                                std::to_string(lines_per_cell));
+  lay_out_directions();
+  build();
+}
+
+CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
+           int lines_per_cell, bool pruned, std::vector<std::uint32_t> line_start,
+           std::vector<Coord> coords)
+    : Method(std::move(grid), max_range),
+      bins_(theta_bins),
+      lines_per_cell_(lines_per_cell),
+      occupied_(this->grid()),
+      pruned_(pruned),
+      line_start_(std::move(line_start)),
+      coords_(coords.begin(), coords.end()) {
+  lay_out_directions();
+  const std::size_t lines = dirs_.empty() ? 0 : dirs_.back().first_line + dirs_.back().lines;
+  bool ok = line_start_.size() == lines + 1 && line_start_.front() == 0 &&
+            line_start_.back() == coords_.size();
+  for (std::size_t i = 1; ok && i < line_start_.size(); ++i)
+    ok = line_start_[i - 1] <= line_start_[i] && (line_start_[i] - line_start_[i - 1]) % 2 == 0;
+  if (!ok) throw std::invalid_argument("CDDT file is corrupt (its line table does not fit)");
+}
+
+void CDDT::lay_out_directions() {
+  const OccupancyGrid& g = grid();
+  // theta and theta + pi share a direction when the bins pair up.
+  const int count = bins_.count() % 2 == 0 ? bins_.count() / 2 : bins_.count();
+  dirs_.clear();
+  std::size_t first_line = 0;
+  double extent = 1.0;  // of s over the grid, in cells, for the widest direction
+  for (int k = 0; k < count; ++k) {
+    const double a = bins_.angle(k), c = std::cos(a), s = std::sin(a);
+    const double w = g.width(), h = g.height();
+    const double corner_l[4] = {0.0, -w * s, h * c, h * c - w * s};
+    const double corner_s[4] = {0.0, w * c, h * s, w * c + h * s};
+    const double lo = *std::min_element(corner_l, corner_l + 4);
+    const double hi = *std::max_element(corner_l, corner_l + 4);
+    const double s_lo = *std::min_element(corner_s, corner_s + 4) - kSMargin;
+    extent = std::max(extent, *std::max_element(corner_s, corner_s + 4) + kSMargin - s_lo);
+    const int lines = int(std::floor((hi - lo) * lines_per_cell_)) + 1;
+    dirs_.push_back({c, s, lo, s_lo, std::uint32_t(first_line), lines});
+    first_line += lines;
+  }
+  scale_ = std::numeric_limits<Coord>::max() / extent;
+  inv_scale_ = 1.0 / scale_;
+  if (first_line >= std::numeric_limits<std::uint32_t>::max())
+    throw std::length_error("CDDT: too many lines for this grid and theta_bins");
+}
+
+void CDDT::build() {
+  const OccupancyGrid& g = grid();
+  // The occupied cells, row by row: row_start[r] .. row_start[r + 1] index occupied_cols.
+  std::vector<std::uint32_t> row_start(1, 0);
+  std::vector<int> occupied_cols;
+  for (int r = 0; r < g.height(); ++r) {
+    for (int c = 0; c < g.width(); ++c)
+      if (g.occupied(r, c)) occupied_cols.push_back(c);
+    row_start.push_back(std::uint32_t(occupied_cols.size()));
+  }
+  const double per_cell = lines_per_cell_;
+  std::vector<std::vector<float>> lines;
+  line_start_.assign(1, 0);
+  coords_.clear();
+  for (const Direction& d : dirs_) {
+    lines.resize(d.lines);
+    for (auto& line : lines) line.clear();
+    // A cell's corners span lateral coordinates base + [lo, hi].
+    const double lo = std::min(0.0, -d.sin) + std::min(0.0, d.cos);
+    const double hi = std::max(0.0, -d.sin) + std::max(0.0, d.cos);
+    const auto add_cell = [&](int r, int c) {
+      const double base = r * d.cos - c * d.sin - d.lateral_min;
+      // Lines whose centre (j + 0.5) / per_cell lies within the cell's lateral span.
+      const int j0 = std::max(0, int(std::ceil((base + lo) * per_cell - 0.5)));
+      const int j1 = std::min(d.lines - 1, int(std::floor((base + hi) * per_cell - 0.5)));
+      for (int j = j0; j <= j1; ++j) {
+        const double l = d.lateral_min + (j + 0.5) / per_cell;
+        double t0 = -kInf, t1 = kInf;  // the line is l * (-sin, cos) + t * (cos, sin)
+        slab(-l * d.sin, d.cos, c, t0, t1);
+        slab(l * d.cos, d.sin, r, t0, t1);
+        if (!(t0 <= t1)) continue;
+        std::vector<float>& line = lines[j];
+        if (!line.empty() && t0 <= line.back() + kTouch)
+          line.back() = std::max(line.back(), float(t1));  // touching cells: one interval
+        else {
+          line.push_back(float(t0));
+          line.push_back(float(t1));
+        }
+      }
+    };
+    // Rows in the direction of sin, columns in the direction of cos: every line then meets its
+    // cells in order of increasing distance, so the lines come out sorted.
+    for (int i = 0; i < g.height(); ++i) {
+      const int r = d.sin >= 0 ? i : g.height() - 1 - i;
+      const std::uint32_t b = row_start[r], e = row_start[r + 1];
+      if (d.cos >= 0)
+        for (std::uint32_t k = b; k < e; ++k) add_cell(r, occupied_cols[k]);
+      else
+        for (std::uint32_t k = e; k > b; --k) add_cell(r, occupied_cols[k - 1]);
+    }
+    for (const auto& line : lines) {
+      for (float t : line)
+        coords_.push_back(Coord(std::clamp(std::round((t - d.s_lo) * scale_), 0.0, double(0xffff))));
+      if (coords_.size() >= std::numeric_limits<std::uint32_t>::max())
+        throw std::length_error("CDDT: too many intervals for 32-bit offsets");
+      line_start_.push_back(std::uint32_t(coords_.size()));
+    }
+  }
+  coords_.shrink_to_fit();
+}
+
+void CDDT::prune(const std::vector<std::uint8_t>& free) {
+  const OccupancyGrid& g = grid();
+  const int h = g.height(), w = g.width();
+  if (!free.empty() && free.size() != std::size_t(h) * w)
+    throw std::invalid_argument("free must have the grid's shape");
+  const auto starts_here = [&](int r, int c) {
+    return !g.occupied(r, c) && (free.empty() || free[std::size_t(r) * w + c]);
+  };
+  const double per_cell = lines_per_cell_;
+  std::vector<std::uint32_t> new_start(1, 0);
+  decltype(coords_) kept;
+  std::vector<std::uint8_t> reached;  // [j * slots + k]: a query may start on line j, s-slot k
+  std::vector<std::uint32_t> count;   // prefix counts of reached slots along one line
+  for (const Direction& d : dirs_) {
+    // Distance s along the heading spans [s_lo, s_lo + slots) over the grid, in 1-cell slots.
+    const double corner_s[4] = {0.0, w * d.cos, h * d.sin, w * d.cos + h * d.sin};
+    const double s_lo = *std::min_element(corner_s, corner_s + 4) - 2.0;
+    const double s_hi = *std::max_element(corner_s, corner_s + 4) + 2.0;
+    const int slots = int(std::ceil(s_hi - s_lo)) + 1;
+    reached.assign(std::size_t(d.lines) * slots, 0);
+    // Mark the slot of each start cell's centre, then widen the marks by the most a point of
+    // the cell can differ from its centre (half_span in both coordinates, plus rounding).
+    const double half_span = 0.5 * (std::abs(d.cos) + std::abs(d.sin)) + 1e-6;
+    const int widen_j = int(std::ceil(half_span * per_cell)), widen_k = int(std::ceil(half_span));
+    for (int r = 0; r < h; ++r) {
+      const double l0 = (r + 0.5) * d.cos - 0.5 * d.sin - d.lateral_min;
+      const double s0 = 0.5 * d.cos + (r + 0.5) * d.sin - s_lo;
+      for (int c = 0; c < w; ++c)
+        if (starts_here(r, c)) {
+          const int j = std::clamp(int(std::floor((l0 - c * d.sin) * per_cell)), 0, d.lines - 1);
+          reached[std::size_t(j) * slots + int(s0 + c * d.cos)] = 1;
+        }
+    }
+    for (int j = 0; j < d.lines; ++j) {  // widen along s
+      std::uint8_t* line = reached.data() + std::size_t(j) * slots;
+      for (int pass = 0; pass < widen_k; ++pass) {
+        std::uint8_t before = 0;
+        for (int k = 0; k < slots; ++k) {
+          const std::uint8_t here = line[k];
+          line[k] = here | before | (k + 1 < slots ? line[k + 1] : 0);
+          before = here;
+        }
+      }
+    }
+    for (int pass = 0; pass < widen_j; ++pass) {  // widen across lines
+      std::vector<std::uint8_t> prev(reached.begin(), reached.begin() + slots);
+      for (int j = 0; j < d.lines; ++j) {
+        std::uint8_t* line = reached.data() + std::size_t(j) * slots;
+        const std::uint8_t* next = j + 1 < d.lines ? line + slots : nullptr;
+        for (int k = 0; k < slots; ++k) {
+          const std::uint8_t here = line[k];
+          line[k] = here | prev[k] | (next ? next[k] : 0);
+          prev[k] = here;
+        }
+      }
+    }
+    const auto slot = [&](double s) { return std::clamp(int(std::floor(s - s_lo)), 0, slots - 1); };
+    for (int j = 0; j < d.lines; ++j) {
+      const std::uint8_t* line_reached = reached.data() + std::size_t(j) * slots;
+      count.assign(slots + 1, 0);
+      for (int k = 0; k < slots; ++k) count[k + 1] = count[k] + line_reached[k];
+      const auto any_start = [&](double a, double b) { return count[slot(b) + 1] > count[slot(a)]; };
+      const std::uint32_t line = d.first_line + j;
+      const Coord* coords = coords_.data() + line_start_[line];
+      const std::size_t n = line_start_[line + 1] - line_start_[line];
+      const auto a = [&](std::size_t i) { return coords[i] * inv_scale_ + d.s_lo; };
+      for (std::size_t i = 0; i < n; i += 2) {
+        // Forward queries with s in (previous exit, exit] answer with interval i, backward
+        // queries with s in [entry, next entry) too; keep it if a query can start there.
+        const double prev_exit = i > 0 ? a(i - 1) : s_lo, next_entry = i + 2 < n ? a(i + 2) : s_hi;
+        if (any_start(prev_exit, a(i + 1)) || any_start(a(i), next_entry)) {
+          kept.push_back(coords[i]);
+          kept.push_back(coords[i + 1]);
+        }
+      }
+      new_start.push_back(std::uint32_t(kept.size()));
+    }
+  }
+  kept.shrink_to_fit();
+  line_start_ = std::move(new_start);
+  coords_ = std::move(kept);
+  pruned_ = true;
+}
+
+std::size_t CDDT::memory_bytes() const {
+  return coords_.size() * sizeof(Coord) + line_start_.size() * sizeof(std::uint32_t) +
+         dirs_.size() * sizeof(Direction) + occupied_.memory_bytes();
+}
+
+void CDDT::save(const std::string& path) const {
+  const std::uint32_t flags = (pruned_ ? kPrunedFlag : 0) | std::uint32_t(lines_per_cell_) << 8;
+  StructureWriter out(path, kKind, grid(), {max_range(), theta_bins(), flags});
+  out.write(line_start_);
+  out.write(coords_);
+  out.close();
+}
+
+CDDT CDDT::load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid) {
+  if (!grid) throw std::invalid_argument("grid must not be None");
+  StructureReader in(path, kKind, *grid);
+  const StructureParams p = in.params();
+  std::vector<std::uint32_t> line_start = in.read<std::uint32_t>();
+  std::vector<Coord> coords = in.read<Coord>();
+  return CDDT(std::move(grid), p.max_range, p.theta_bins, int(p.flags >> 8),
+              (p.flags & kPrunedFlag) != 0,
+              std::move(line_start), std::move(coords));
+}
+
+}  // namespace rangelib

@@ -1,0 +1,155 @@
+#include "rangelib/giant_lut.hpp"
+
+#include "rangelib/parallel.hpp"
+#include "rangelib/structure_file.hpp"
+
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace rangelib {
+namespace {
+
+constexpr char kKind[] = "GIANTLUT";
+constexpr int kChunk = 16;  // headings swept together before they are interleaved into the table
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string megabytes(std::size_t bytes) { return std::to_string(bytes >> 20) + " MiB"; }
+
+}  // namespace
+
+GiantLUT::GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
+                   std::size_t max_bytes)
+    : GiantLUT(std::move(grid), max_range, theta_bins, max_bytes, true) {}
+
+GiantLUT::GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
+                   std::size_t max_bytes, bool build_now)
+    : Method(std::move(grid), max_range), bins_(theta_bins) {
+  set_up(max_bytes);
+  if (build_now) build();
+}
+
+std::size_t GiantLUT::build_bytes(const OccupancyGrid& grid, int theta_bins) {
+  const std::size_t cells = std::size_t(grid.height()) * std::size_t(grid.width());
+  return cells * (std::size_t(theta_bins) + std::min(theta_bins, kChunk)) * sizeof(std::uint16_t);
+}
+
+void GiantLUT::set_up(std::size_t max_bytes) {
+  const OccupancyGrid& g = grid();
+  const std::size_t need = build_bytes(g, bins_.count());
+  if (need > max_bytes)
+    throw std::invalid_argument(
+        "GiantLUT for a " + std::to_string(g.height()) + " x " + std::to_string(g.width()) +
+        " grid at theta_bins = " + std::to_string(bins_.count()) + " needs " + megabytes(need) +
+        " (2 bytes per cell and bin, plus the build's scratch), more than max_bytes = " +
+        megabytes(max_bytes) + "; use fewer theta_bins, a larger max_bytes, or CDDT");
+  heading_.resize(bins_.count());
+  for (int k = 0; k < bins_.count(); ++k)
+    heading_[k] = {std::cos(bins_.angle(k)), std::sin(bins_.angle(k))};
+  // No range inside the grid exceeds its diagonal; leave a cell for the off-centre correction.
+  cap_cells_ = std::min(max_cells(), std::hypot(g.width(), g.height())) + 1.0;
+  scale_ = (kBeyond - 1) / cap_cells_;
+  inv_scale_ = 1.0 / scale_;
+}
+
+void GiantLUT::sweep(int k, std::uint16_t* plane) const {
+  const OccupancyGrid& g = grid();
+  const int w = g.width(), h = g.height();
+  const double cs = heading_[k].cos, sn = heading_[k].sin;
+  // Lateral coordinate l = y cos - x sin; line j runs at l = l_lo + j + 0.5, and a cell belongs
+  // to the line nearest its centre, which therefore crosses the cell.
+  const double corner_l[4] = {0.0, -w * sn, h * cs, h * cs - w * sn};
+  const double l_lo = *std::min_element(corner_l, corner_l + 4);
+  const double l_hi = *std::max_element(corner_l, corner_l + 4);
+  const int lines = int(std::floor(l_hi - l_lo)) + 1;
+  const auto line_of = [&](int r, int c) {
+    return std::clamp(int(std::floor((r + 0.5) * cs - (c + 0.5) * sn - l_lo)), 0, lines - 1);
+  };
+  const double dtc = cs != 0 ? std::abs(1.0 / cs) : kInf, dtr = sn != 0 ? std::abs(1.0 / sn) : kInf;
+  const int step_c = cs > 0 ? -1 : 1, step_r = sn > 0 ? -1 : 1;  // walking backwards
+  for (int j = 0; j < lines; ++j) {
+    const double l = l_lo + j + 0.5, px = -l * sn, py = l * cs;  // point of the line at t = 0
+    // The line's t-range inside the grid rectangle.
+    double t_lo = -kInf, t_hi = kInf;
+    const auto clip = [&](double p, double d, double hi) {
+      if (d == 0.0) {
+        if (p < 0 || p > hi) t_lo = kInf;
+        return;
+      }
+      double a = -p / d, b = (hi - p) / d;
+      if (a > b) std::swap(a, b);
+      t_lo = std::max(t_lo, a);
+      t_hi = std::min(t_hi, b);
+    };
+    clip(px, cs, w);
+    clip(py, sn, h);
+    if (!(t_lo < t_hi)) continue;
+    // Amanatides-Woo walk from the far end back to t_lo; u is the distance walked.
+    const double qx = px + t_hi * cs, qy = py + t_hi * sn, length = t_hi - t_lo;
+    int c = std::clamp(int(std::floor(qx)), 0, w - 1), r = std::clamp(int(std::floor(qy)), 0, h - 1);
+    double uc = cs != 0 ? (cs > 0 ? qx - c : c + 1 - qx) * dtc : kInf;
+    double ur = sn != 0 ? (sn > 0 ? qy - r : r + 1 - qy) * dtr : kInf;
+    double next = kInf;  // t at which the line enters the nearest obstacle ahead
+    for (;;) {
+      const double u_out = std::min({uc, ur, length});
+      const std::size_t cell = std::size_t(r) * w + c;
+      if (g.occupied(r, c)) {
+        plane[cell] = 0;
+        next = t_hi - u_out;
+      } else if (line_of(r, c) == j) {
+        const double range = next - ((c + 0.5) * cs + (r + 0.5) * sn);
+        plane[cell] = range >= cap_cells_
+                          ? kBeyond
+                          : std::uint16_t(std::clamp(std::round(range * scale_), 1.0, kBeyond - 1.0));
+      }
+      if (u_out >= length) break;
+      if (uc < ur) {
+        c += step_c;
+        uc += dtc;
+      } else {
+        r += step_r;
+        ur += dtr;
+      }
+      if (!g.inside(r, c)) break;
+    }
+  }
+}
+
+void GiantLUT::build() {
+  const OccupancyGrid& g = grid();
+  const std::size_t cells = std::size_t(g.height()) * g.width(), bins = bins_.count();
+  table_.assign(cells * bins, 0);
+  std::vector<std::uint16_t> planes(cells * std::min<std::size_t>(bins, kChunk));
+  for (std::size_t k0 = 0; k0 < bins; k0 += kChunk) {
+    const std::size_t chunk = std::min<std::size_t>(kChunk, bins - k0);
+    parallel_for(chunk, 0, [&](std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i) sweep(int(k0 + i), planes.data() + i * cells);
+    });
+    parallel_for(cells, 0, [&](std::size_t b, std::size_t e) {
+      for (std::size_t cell = b; cell < e; ++cell)
+        for (std::size_t i = 0; i < chunk; ++i)
+          table_[cell * bins + k0 + i] = planes[i * cells + cell];
+    });
+  }
+}
+
+void GiantLUT::save(const std::string& path) const {
+  StructureWriter out(path, kKind, grid(), {max_range(), theta_bins(), 0});
+  out.write(table_);
+  out.close();
+}
+
+GiantLUT GiantLUT::load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid,
+                        std::size_t max_bytes) {
+  if (!grid) throw std::invalid_argument("grid must not be None");
+  StructureReader in(path, kKind, *grid);
+  const StructureParams p = in.params();
+  GiantLUT lut(std::move(grid), p.max_range, p.theta_bins, max_bytes, false);
+  const std::vector<std::uint16_t> table = in.read<std::uint16_t>();
+  lut.table_.assign(table.begin(), table.end());
+  if (lut.table_.size() != std::size_t(lut.grid().height()) * lut.grid().width() * p.theta_bins)
+    throw std::invalid_argument(path + " is corrupt (its table does not fit the grid)");
+  return lut;
+}
+
+}  // namespace rangelib
