@@ -41,6 +41,7 @@ endif()
 
 if(RANGELIB_BENCHMARKS)
   find_package(benchmark REQUIRED)
+  find_package(PNG REQUIRED)  # the benchmark maps are PNGs (Debian libpng-dev)
   add_executable(rangelib_bench cpp/bench/bench_rangelib.cpp)
-  target_link_libraries(rangelib_bench PRIVATE rangelib benchmark::benchmark)
+  target_link_libraries(rangelib_bench PRIVATE rangelib benchmark::benchmark PNG::PNG)
 endif()

@@ -182,7 +182,7 @@ ndarray, shape (N,), float64
 using Triple = std::array<double, 3>;
 
 // Default heading bins, from the measurements in notes/cddt.md.
-constexpr int kDefaultCddtBins = 720;
+constexpr int kDefaultCddtBins = 1440;
 constexpr int kDefaultLutBins = 108;
 Pose2 to_pose(const Triple& t) { return {t[0], t[1], t[2]}; }
 
@@ -409,7 +409,7 @@ max_range : float
   bind_method<CDDT>(m, "CDDT", R"(Compressed Directional Distance Transform (CDDT / PCDDT).
 
 For each of ``theta_bins`` headings, the obstacle intervals crossed by lines parallel to it,
-one line per cell of width; a query takes the nearest heading bin and the nearest line and is
+two lines per cell of width; a query takes the nearest heading bin and the nearest line and is
 one binary search. Error comes only from that discretization (measured in notes/cddt.md and
 asserted in tests/test_cddt.py).
 
@@ -424,13 +424,13 @@ theta_bins : int
 prune : bool
     Prune at once (see ``prune``).)")
       .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range, int theta_bins,
-                       bool prune, int lines_per_cell) {
+                       bool prune) {
              py::gil_scoped_release release;
-             CDDT cddt(const_grid(g), max_range, theta_bins, lines_per_cell);
+             CDDT cddt(const_grid(g), max_range, theta_bins);
              if (prune) cddt.prune();
              return cddt;
            }), py::arg("grid"), py::arg("max_range"), py::arg("theta_bins") = kDefaultCddtBins,
-           py::arg("prune") = false, py::arg("lines_per_cell") = 1)
+           py::arg("prune") = false)
       .def("prune", [](CDDT& self, const py::object& free_obj) -> CDDT& {
              std::vector<std::uint8_t> free;
              if (!free_obj.is_none()) {

@@ -29,36 +29,36 @@ void slab(double p0, double d, double a, double& lo, double& hi) {
 
 }  // namespace
 
-CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
-           int lines_per_cell)
-    : Method(std::move(grid), max_range),
-      bins_(theta_bins),
-      lines_per_cell_(lines_per_cell),
-      occupied_(this->grid()) {
-  if (lines_per_cell < 1 || lines_per_cell > 16)
-    throw std::invalid_argument("lines_per_cell must be in 1..16, got " +
-                                std::to_string(lines_per_cell));
+CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins)
+    : Method(std::move(grid), max_range), bins_(theta_bins), occupied_(this->grid()) {
   lay_out_directions();
   build();
 }
 
 CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
-           int lines_per_cell, bool pruned, std::vector<std::uint32_t> line_start,
-           std::vector<Coord> coords)
+           bool pruned, std::vector<std::uint32_t> line_start, std::vector<Coord> coords)
     : Method(std::move(grid), max_range),
       bins_(theta_bins),
-      lines_per_cell_(lines_per_cell),
       occupied_(this->grid()),
       pruned_(pruned),
       line_start_(std::move(line_start)),
       coords_(coords.begin(), coords.end()) {
   lay_out_directions();
   const std::size_t lines = dirs_.empty() ? 0 : dirs_.back().first_line + dirs_.back().lines;
-  bool ok = line_start_.size() == lines + 1 && line_start_.front() == 0 &&
-            line_start_.back() == coords_.size();
+  bool ok = line_start_.size() == lines + 1 && coords_.size() >= 2 && line_start_.front() == 1 &&
+            line_start_.back() == coords_.size() - 1;
   for (std::size_t i = 1; ok && i < line_start_.size(); ++i)
     ok = line_start_[i - 1] <= line_start_[i] && (line_start_[i] - line_start_[i - 1]) % 2 == 0;
   if (!ok) throw std::invalid_argument("CDDT file is corrupt (its line table does not fit)");
+  set_top_step();
+}
+
+void CDDT::set_top_step() {
+  std::size_t longest = 0;
+  for (std::size_t i = 1; i < line_start_.size(); ++i)
+    longest = std::max<std::size_t>(longest, line_start_[i] - line_start_[i - 1]);
+  top_step_ = 0;
+  for (std::size_t p = 1; p <= longest; p *= 2) top_step_ = p;
 }
 
 void CDDT::lay_out_directions() {
@@ -77,7 +77,7 @@ void CDDT::lay_out_directions() {
     const double hi = *std::max_element(corner_l, corner_l + 4);
     const double s_lo = *std::min_element(corner_s, corner_s + 4) - kSMargin;
     extent = std::max(extent, *std::max_element(corner_s, corner_s + 4) + kSMargin - s_lo);
-    const int lines = int(std::floor((hi - lo) * lines_per_cell_)) + 1;
+    const int lines = int(std::floor((hi - lo) * kLinesPerCell)) + 1;
     dirs_.push_back({c, s, lo, s_lo, std::uint32_t(first_line), lines});
     first_line += lines;
   }
@@ -97,10 +97,10 @@ void CDDT::build() {
       if (g.occupied(r, c)) occupied_cols.push_back(c);
     row_start.push_back(std::uint32_t(occupied_cols.size()));
   }
-  const double per_cell = lines_per_cell_;
+  const double per_cell = kLinesPerCell;
   std::vector<std::vector<float>> lines;
-  line_start_.assign(1, 0);
-  coords_.clear();
+  coords_.assign(1, 0);  // sentinel
+  line_start_.assign(1, 1);
   for (const Direction& d : dirs_) {
     lines.resize(d.lines);
     for (auto& line : lines) line.clear();
@@ -145,7 +145,9 @@ void CDDT::build() {
       line_start_.push_back(std::uint32_t(coords_.size()));
     }
   }
+  coords_.push_back(0);  // sentinel
   coords_.shrink_to_fit();
+  set_top_step();
 }
 
 void CDDT::prune(const std::vector<std::uint8_t>& free) {
@@ -156,9 +158,9 @@ void CDDT::prune(const std::vector<std::uint8_t>& free) {
   const auto starts_here = [&](int r, int c) {
     return !g.occupied(r, c) && (free.empty() || free[std::size_t(r) * w + c]);
   };
-  const double per_cell = lines_per_cell_;
-  std::vector<std::uint32_t> new_start(1, 0);
-  decltype(coords_) kept;
+  const double per_cell = kLinesPerCell;
+  std::vector<std::uint32_t> new_start(1, 1);
+  decltype(coords_) kept(1, 0);  // sentinel
   std::vector<std::uint8_t> reached;  // [j * slots + k]: a query may start on line j, s-slot k
   std::vector<std::uint32_t> count;   // prefix counts of reached slots along one line
   for (const Direction& d : dirs_) {
@@ -226,10 +228,12 @@ void CDDT::prune(const std::vector<std::uint8_t>& free) {
       new_start.push_back(std::uint32_t(kept.size()));
     }
   }
+  kept.push_back(0);  // sentinel
   kept.shrink_to_fit();
   line_start_ = std::move(new_start);
   coords_ = std::move(kept);
   pruned_ = true;
+  set_top_step();
 }
 
 std::size_t CDDT::memory_bytes() const {
@@ -238,8 +242,7 @@ std::size_t CDDT::memory_bytes() const {
 }
 
 void CDDT::save(const std::string& path) const {
-  const std::uint32_t flags = (pruned_ ? kPrunedFlag : 0) | std::uint32_t(lines_per_cell_) << 8;
-  StructureWriter out(path, kKind, grid(), {max_range(), theta_bins(), flags});
+  StructureWriter out(path, kKind, grid(), {max_range(), theta_bins(), pruned_ ? kPrunedFlag : 0});
   out.write(line_start_);
   out.write(coords_);
   out.close();
@@ -251,8 +254,7 @@ CDDT CDDT::load(const std::string& path, std::shared_ptr<const OccupancyGrid> gr
   const StructureParams p = in.params();
   std::vector<std::uint32_t> line_start = in.read<std::uint32_t>();
   std::vector<Coord> coords = in.read<Coord>();
-  return CDDT(std::move(grid), p.max_range, p.theta_bins, int(p.flags >> 8),
-              (p.flags & kPrunedFlag) != 0,
+  return CDDT(std::move(grid), p.max_range, p.theta_bins, (p.flags & kPrunedFlag) != 0,
               std::move(line_start), std::move(coords));
 }
 

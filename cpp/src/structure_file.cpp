@@ -1,5 +1,6 @@
 #include "rangelib/structure_file.hpp"
 
+#include <algorithm>
 #include <cstring>
 
 namespace rangelib {
@@ -21,7 +22,7 @@ struct Header {
 
 void copy_kind(char (&dst)[8], const char* kind) {
   std::memset(dst, 0, sizeof dst);
-  std::strncpy(dst, kind, sizeof dst);
+  std::memcpy(dst, kind, std::min(sizeof dst, std::strlen(kind)));
 }
 
 }  // namespace

@@ -18,7 +18,7 @@ namespace rangelib {
 
 /// CDDT (Walsh and Karaman, "CDDT: Fast Approximate 2D Ray Casting for Accelerated
 /// Localization", arXiv:1705.01167). For each of `theta_bins` headings the grid is cut into
-/// lateral lines (parallel to the heading, `kLinesPerCell` per cell of width); each line stores
+/// lateral lines (parallel to the heading, kLinesPerCell per cell of width); each line stores
 /// the obstacle intervals it crosses, as a sorted array of entry/exit distances along the
 /// heading, with touching intervals merged (that is the compression). A query goes to the
 /// nearest heading bin and the nearest line and is one binary search there. Heading theta + pi
@@ -27,8 +27,11 @@ namespace rangelib {
 /// discretization are the only approximations.
 class CDDT : public Method {
  public:
-  CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
-       int lines_per_cell = 1);
+  /// Lateral lines per cell of width: half-cell lines measured 2 points more rays within a cell
+  /// of exact than one line per cell at 1440 bins (notes/cddt.md).
+  static constexpr int kLinesPerCell = 2;
+
+  CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins);
 
   /// Loads a structure saved by `save` for `grid`; throws std::invalid_argument when the file was
   /// built for another grid (shape, resolution, origin or cells) or is not a CDDT file.
@@ -42,34 +45,38 @@ class CDDT : public Method {
   bool pruned() const { return pruned_; }
   int theta_bins() const { return bins_.count(); }
   /// Obstacle intervals stored, over all directions and lines.
-  std::size_t intervals() const { return coords_.size() / 2; }
+  std::size_t intervals() const { return (coords_.size() - 2) / 2; }
   /// Bytes of the structure (not counting the grid it shares).
   std::size_t memory_bytes() const;
 
-  double cast(const Ray& ray, double limit) const {
+  /// Branch-free after the loads (selects, and a search whose step count does not depend on
+  /// the line), so that a mispredicted branch waiting on a cache miss does not throw away the
+  /// work already started on the following rays.
+  double cast(const Ray& ray, double /*limit*/) const {
     const OccupancyGrid& g = grid();
     const int c = std::clamp(int(std::floor(ray.x)), 0, g.width() - 1);
     const int r = std::clamp(int(std::floor(ray.y)), 0, g.height() - 1);
-    if (occupied_.occupied(r, c)) return 0.0;
+    const bool inside = occupied_.occupied(r, c);
     const int k = bins_.nearest(ray.theta);
     const int directions = int(dirs_.size());
     const bool reverse = k >= directions;
     const Direction& d = dirs_[std::size_t(reverse ? k - directions : k)];
-    const int j = int((ray.y * d.cos - ray.x * d.sin - d.lateral_min) * lines_per_cell_);
+    const int j = int((ray.y * d.cos - ray.x * d.sin - d.lateral_min) * kLinesPerCell);
     const std::uint32_t line = d.first_line + std::uint32_t(std::clamp(j, 0, d.lines - 1));
     const Coord* first = coords_.data() + line_start_[line];
     const std::size_t n = line_start_[line + 1] - line_start_[line];
     const double s = ray.x * d.cos + ray.y * d.sin;  // distance along the line
-    const float u = float((s - d.s_lo) * scale_);    // the same in coordinate units
-    // Entries and exits alternate in one sorted array: an odd index is an exit.
-    if (!reverse) {
-      const std::size_t i = first_not_below(first, n, u);
-      if (i == n) return limit;
-      return (i & 1) ? 0.0 : std::max(0.0, first[i] * inv_scale_ + d.s_lo - s);
-    }
-    const std::size_t i = first_above(first, n, u);
-    if (i == 0) return limit;
-    return (i & 1) ? 0.0 : std::max(0.0, s - first[i - 1] * inv_scale_ - d.s_lo);
+    const double u = (s - d.s_lo) * scale_;          // the same in coordinate units
+    // Entries and exits alternate in one sorted array, so an odd count below s means s is
+    // inside an interval. Forward, the hit is the first coordinate >= u; backward, the last
+    // <= u. Both are counts of coordinates below an integer bound.
+    const int bound = int(std::clamp(reverse ? std::floor(u) + 1 : std::ceil(u), 0.0, 65536.0));
+    const std::size_t i = count_below(first, n, bound);
+    const bool none = reverse ? i == 0 : i == n;
+    const Coord at = first[std::ptrdiff_t(i) - reverse];  // a sentinel when none
+    const double ahead = (at * inv_scale_ + d.s_lo - s) * (reverse ? -1.0 : 1.0);
+    const double hit = (i & 1) ? 0.0 : std::max(0.0, ahead);
+    return inside ? 0.0 : none ? kNoHit : hit;
   }
 
  private:
@@ -86,36 +93,35 @@ class CDDT : public Method {
     int lines;
   };
 
-  CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
-       int lines_per_cell, bool pruned, std::vector<std::uint32_t> line_start,
-       std::vector<Coord> coords);
+  CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins, bool pruned,
+       std::vector<std::uint32_t> line_start, std::vector<Coord> coords);
   /// The directions, from the grid and the bin count alone (so files need not store them).
   void lay_out_directions();
   void build();
 
-  /// Branch-free binary searches over a sorted array of n coordinates: the first index whose
-  /// value is >= v (first_not_below) or > v (first_above), n if none.
-  static std::size_t first_not_below(const Coord* a, std::size_t n, float v) {
-    if (n == 0) return 0;
-    const Coord* base = a;
-    for (; n > 1; n -= n / 2) base = base[n / 2] < v ? base + n / 2 : base;
-    return std::size_t(base - a) + (*base < v);
+  /// Coordinates below `bound` among a[0 .. n): a binary search in top_step_'s fixed number of
+  /// steps. a[-1] must be readable (coords_ starts with a sentinel).
+  std::size_t count_below(const Coord* a, std::size_t n, int bound) const {
+    std::size_t pos = 0;
+    for (std::size_t step = top_step_; step > 0; step >>= 1) {
+      const std::size_t next = pos + step;
+      const bool below = a[std::ptrdiff_t(std::min(next, n)) - 1] < bound;
+      pos = next <= n && below ? next : pos;
+    }
+    return pos;
   }
-  static std::size_t first_above(const Coord* a, std::size_t n, float v) {
-    if (n == 0) return 0;
-    const Coord* base = a;
-    for (; n > 1; n -= n / 2) base = base[n / 2] <= v ? base + n / 2 : base;
-    return std::size_t(base - a) + (*base <= v);
-  }
+  /// Sets top_step_ to the largest power of two not above the longest line.
+  void set_top_step();
 
   AngleBins bins_;
-  int lines_per_cell_;
   OccupancyBits occupied_;
   bool pruned_ = false;
   double scale_ = 1.0, inv_scale_ = 1.0;   ///< coordinate units per cell, and cells per unit
   std::vector<Direction> dirs_;
+  std::size_t top_step_ = 0;
   std::vector<std::uint32_t> line_start_;  ///< coords_ offset of each line, plus the end
-  std::vector<Coord, HugePageAllocator<Coord>> coords_;  ///< per line: entry, exit, ... ascending
+  /// A sentinel, then per line: entry, exit, entry, ... ascending, then a sentinel.
+  std::vector<Coord, HugePageAllocator<Coord>> coords_;
 };
 
 }  // namespace rangelib

@@ -45,17 +45,17 @@ class GiantLUT : public Method {
     return table_.size() * sizeof(std::uint16_t) + heading_.size() * sizeof(Heading);
   }
 
-  double cast(const Ray& ray, double limit) const {
+  double cast(const Ray& ray, double /*limit*/) const {
     const OccupancyGrid& g = grid();
     const int c = std::clamp(int(std::floor(ray.x)), 0, g.width() - 1);
     const int r = std::clamp(int(std::floor(ray.y)), 0, g.height() - 1);
     const int k = bins_.nearest(ray.theta);
     const std::uint16_t v = table_[(std::size_t(r) * g.width() + c) * bins_.count() + k];
-    if (v == 0) return 0.0;
-    if (v == kBeyond) return kNoHit;
     const Heading& h = heading_[k];
     const double ahead = (ray.x - c - 0.5) * h.cos + (ray.y - r - 0.5) * h.sin;
-    return std::max(0.0, v * inv_scale_ - ahead);
+    const double hit = std::max(0.0, v * inv_scale_ - ahead);
+    // Selects, not branches, on the loaded value: see CDDT::cast.
+    return v == 0 ? 0.0 : v == kBeyond ? kNoHit : hit;
   }
 
  private:
