@@ -1,0 +1,193 @@
+"""Benchmark of the ray casters on one map: build time, memory, throughput and accuracy.
+
+Run ``python -m rangelib.bench --map PATH.png`` (``--help`` for the flags). It prints one table
+with, per method: build seconds, structure memory, Mrays/s of ``calc_range_many`` (random
+queries), ``calc_range_repeat_angles`` (1000 poses x 100 beams) and ``eval_sensor_model``
+(1000 x 100, a 201 x 201 table) at 1 and 2 threads (medians of ``--runs`` runs), and accuracy
+against the exact caster (Bresenham): the share of rays within 0.5 / 1 / 2 cells and the mean
+absolute error in cells.
+
+Queries are uniform over the map rectangle with uniform headings in [-pi, pi), from a seeded
+generator; the beam fans span [-pi/2, pi/2]. Dark pixels (< 128) of the image are occupied,
+everything else (including grey "unknown") free.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+from PIL import Image
+
+import rangelib
+
+METHODS = ("bl", "rm", "cddt", "pcddt", "glt")
+
+
+def load_image_grid(path: str | Path, resolution: float) -> rangelib.OccupancyGrid:
+    """Grid of a benchmark image: pixels darker than 128 are occupied; the top row is largest y.
+
+    Parameters
+    ----------
+    path : str or Path
+        PNG (or any image PIL reads; colour is converted to grey).
+    resolution : float
+        Metres per pixel.
+    """
+    Image.MAX_IMAGE_PIXELS = None  # the scale-test maps have 120 M pixels
+    with Image.open(path) as image:
+        grey = np.asarray(image.convert("L"))
+    return rangelib.OccupancyGrid(np.flipud(grey < 128), resolution)
+
+
+def random_poses(grid: rangelib.OccupancyGrid, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Poses uniform over the grid's world rectangle, headings uniform in [-pi, pi).
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        ``(x, y, theta)``, metres and radians, world frame.
+    """
+    h, w = grid.shape
+    xy = grid.cell_to_world(np.c_[rng.uniform(0, w, n), rng.uniform(0, h, n)])
+    return np.c_[xy, rng.uniform(-np.pi, np.pi, n)]
+
+
+def build_method(name: str, grid: rangelib.OccupancyGrid, max_range: float, theta_bins: int):
+    """The method ``name`` (one of METHODS) for ``grid``; max_range in metres."""
+    if name == "bl":
+        return rangelib.Bresenham(grid, max_range)
+    if name == "rm":
+        return rangelib.RayMarching(grid, max_range)
+    if name in ("cddt", "pcddt"):
+        return rangelib.CDDT(grid, max_range, theta_bins, prune=name == "pcddt")
+    if name == "glt":
+        return rangelib.GiantLUT(grid, max_range, theta_bins)
+    raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+
+
+def median_seconds(call: Callable[[], object], runs: int, cpu: bool) -> float:
+    """Median over ``runs`` calls of the wall-clock (or this thread's CPU) seconds of ``call``."""
+    clock = time.thread_time if cpu else time.perf_counter
+    call()  # warm caches and pages
+    times = []
+    for _ in range(runs):
+        start = clock()
+        call()
+        times.append(clock() - start)
+    return float(np.median(times))
+
+
+@dataclass
+class Row:
+    """One method's line of the table; rates in Mrays/s keyed by (call, threads)."""
+
+    method: str
+    build_s: float
+    memory_mib: float | None
+    rates: dict[tuple[str, int], float]
+    within: tuple[float, float, float] | None  # shares within 0.5, 1, 2 cells
+    mean_error: float | None  # cells
+
+
+def measure(
+    grid: rangelib.OccupancyGrid,
+    methods: Sequence[str],
+    max_range_cells: float,
+    theta_bins: int,
+    queries: int,
+    runs: int,
+    seed: int,
+    cpu_clock: bool,
+) -> list[Row]:
+    """Builds and times each method; see the module docstring for what is measured."""
+    rng = np.random.default_rng(seed)
+    res = grid.resolution
+    max_range = max_range_cells * res
+    poses = random_poses(grid, queries, rng)
+    fan_poses = random_poses(grid, 1000, rng)
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 100)
+    observed = rng.uniform(0, max_range, 100)
+    table = rng.uniform(0.01, 1.0, (201, 201))
+    exact = rangelib.Bresenham(grid, max_range).calc_range_many(poses, out=np.empty(queries))
+    rows = []
+    for name in methods:
+        start = time.perf_counter()
+        method = build_method(name, grid, max_range, theta_bins)
+        build_s = time.perf_counter() - start
+        memory = getattr(method, "memory_bytes", None)
+        many = np.empty(queries, np.float32)
+        fan = np.empty((1000, 100), np.float32)
+        calls = {
+            "many": (queries, lambda t: method.calc_range_many(poses, out=many, threads=t)),
+            "repeat": (100_000, lambda t: method.calc_range_repeat_angles(fan_poses, angles, out=fan, threads=t)),
+            "sensor": (100_000, lambda t: method.eval_sensor_model(fan_poses, angles, observed, table, threads=t)),
+        }
+        rates = {}
+        for call, (rays, run) in calls.items():
+            for threads in (1, 2):
+                seconds = median_seconds(lambda: run(threads), runs, cpu_clock and threads == 1)
+                rates[call, threads] = rays / seconds / 1e6
+        within, mean_error = None, None
+        if name != "bl":
+            error = np.abs(method.calc_range_many(poses, out=np.empty(queries)) - exact) / res
+            within = tuple(float(np.mean(error <= e)) for e in (0.5, 1.0, 2.0))
+            mean_error = float(np.mean(error))
+        rows.append(Row(name.upper(), build_s, None if memory is None else memory / 2**20, rates, within, mean_error))
+    return rows
+
+
+def format_table(rows: Sequence[Row]) -> str:
+    """The rows as a Markdown table."""
+    head = (
+        "| method | build s | memory MiB | many 1t | many 2t | repeat 1t | repeat 2t | sensor 1t | sensor 2t "
+        "| <= 0.5 cell | <= 1 cell | <= 2 cells | mean err cells |"
+    )
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        rates = " | ".join(f"{r.rates[c, t]:.2f}" for c in ("many", "repeat", "sensor") for t in (1, 2))
+        acc = " | ".join(f"{100 * w:.1f}%" for w in r.within) if r.within else "exact | exact | exact"
+        memory = f"{r.memory_mib:.1f}" if r.memory_mib is not None else "-"
+        err = f"{r.mean_error:.3f}" if r.mean_error is not None else "0"
+        lines.append(f"| {r.method} | {r.build_s:.3f} | {memory} | {rates} | {acc} | {err} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rangelib.bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--map", required=True, help="benchmark image (dark pixels occupied)")
+    parser.add_argument("--resolution", type=float, default=0.05, help="metres per pixel (0.05)")
+    parser.add_argument("--max-range-cells", type=float, default=500.0, help="maximum range in cells (500)")
+    parser.add_argument("--theta-bins", type=int, default=108, help="heading bins of CDDT / GLT (108)")
+    parser.add_argument("--queries", type=int, default=1_000_000, help="random queries (1000000)")
+    parser.add_argument("--methods", default=",".join(METHODS), help="comma-separated subset of " + ",".join(METHODS))
+    parser.add_argument("--runs", type=int, default=5, help="timed runs per figure; the median is shown (5)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--cpu-clock", action="store_true", help="time 1-thread runs by this thread's CPU time (for a shared machine)"
+    )
+    args = parser.parse_args(argv)
+    methods = [m.strip().lower() for m in args.methods.split(",") if m.strip()]
+    for m in methods:
+        if m not in METHODS:
+            parser.error(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
+    grid = load_image_grid(args.map, args.resolution)
+    rows = measure(
+        grid, methods, args.max_range_cells, args.theta_bins, args.queries, args.runs, args.seed, args.cpu_clock
+    )
+    h, w = grid.shape
+    print(
+        f"{Path(args.map).name} ({h} x {w}), max range {args.max_range_cells:g} cells, theta_bins {args.theta_bins}, "
+        f"{args.queries} random queries, medians of {args.runs} runs, Mrays/s"
+        + (" (1-thread columns by CPU time)" if args.cpu_clock else "")
+    )
+    print(format_table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
