@@ -180,11 +180,13 @@ ndarray, shape (N,), float64
     Per-pose (log-)likelihoods; NaN for a non-finite pose.)";
 
 using Triple = std::array<double, 3>;
+Pose2 to_pose(const Triple& t) { return {t[0], t[1], t[2]}; }
 
-// Default heading bins, from the measurements in notes/cddt.md.
+// Default heading bins, from the measurements in BENCHMARKS.md: CDDT at its accurate operating
+// point (>= 95% of rays within a cell of exact on the basement map), GLT at the paper's 108
+// (its table grows with the bins: 297 MiB on the basement map at 108).
 constexpr int kDefaultCddtBins = 1440;
 constexpr int kDefaultLutBins = 108;
-Pose2 to_pose(const Triple& t) { return {t[0], t[1], t[2]}; }
 
 /// Binds the queries every method shares; the caller adds the constructor.
 template <class M>
@@ -410,8 +412,10 @@ max_range : float
 
 For each of ``theta_bins`` headings, the obstacle intervals crossed by lines parallel to it,
 two lines per cell of width; a query takes the nearest heading bin and the nearest line and is
-one binary search. Error comes only from that discretization (measured in notes/cddt.md and
-asserted in tests/test_cddt.py).
+one binary search. Error comes only from that discretization (measured in BENCHMARKS.md and
+asserted in tests/test_cddt_glt_accuracy.py): at the default 1440 bins about 96% of rays on the
+CDDT paper's basement map are within one cell of exact, at 108 bins about 74%. Memory grows
+with ``theta_bins`` and the obstacle boundary; pruned and unpruned answers are identical.
 
 Parameters
 ----------

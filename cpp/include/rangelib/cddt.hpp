@@ -28,7 +28,7 @@ namespace rangelib {
 class CDDT : public Method {
  public:
   /// Lateral lines per cell of width: half-cell lines measured 2 points more rays within a cell
-  /// of exact than one line per cell at 1440 bins (notes/cddt.md).
+  /// of exact than one line per cell at 1440 bins (BENCHMARKS.md).
   static constexpr int kLinesPerCell = 2;
 
   CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins);
