@@ -49,41 +49,54 @@ class CDDT : public Method {
   /// Bytes of the structure (not counting the grid it shares).
   std::size_t memory_bytes() const;
 
-  /// Branch-free after the loads (selects, and a search whose step count does not depend on
-  /// the line), so that a mispredicted branch waiting on a cache miss does not throw away the
-  /// work already started on the following rays.
-  double cast(const Ray& ray, double /*limit*/) const {
+  /// Distance along a line in units of 1 / scale_ cells from the direction's s_lo: 16 bits
+  /// halve the memory of floats (the basement map's 1700-cell diagonal gets 1/38-cell steps).
+  using Coord = std::uint16_t;
+
+  /// A query in two steps, so that the batch interleaves rays (batch.hpp, has_steps): begin
+  /// finds the line and prefetches its entry in the line table, the first step reads it and
+  /// prefetches the line's coordinates, the second searches them.
+  struct State {
+    const Coord* first;  ///< the line's coordinates, once read
+    std::uint32_t line, n;
+    double s, s_lo;  ///< distance along the line, and its coordinate origin
+    int bound;       ///< coordinates below it are behind the query (see finish)
+    bool reverse, inside;
+  };
+
+  State begin(const Ray& ray, double /*limit*/) const {
     const OccupancyGrid& g = grid();
     const int c = std::clamp(int(std::floor(ray.x)), 0, g.width() - 1);
     const int r = std::clamp(int(std::floor(ray.y)), 0, g.height() - 1);
-    const bool inside = occupied_.occupied(r, c);
     const int k = bins_.nearest(ray.theta);
     const int directions = int(dirs_.size());
     const bool reverse = k >= directions;
     const Direction& d = dirs_[std::size_t(reverse ? k - directions : k)];
     const int j = int((ray.y * d.cos - ray.x * d.sin - d.lateral_min) * kLinesPerCell);
     const std::uint32_t line = d.first_line + std::uint32_t(std::clamp(j, 0, d.lines - 1));
-    const Coord* first = coords_.data() + line_start_[line];
-    const std::size_t n = line_start_[line + 1] - line_start_[line];
-    const double s = ray.x * d.cos + ray.y * d.sin;  // distance along the line
-    const double u = (s - d.s_lo) * scale_;          // the same in coordinate units
-    // Entries and exits alternate in one sorted array, so an odd count below s means s is
-    // inside an interval. Forward, the hit is the first coordinate >= u; backward, the last
-    // <= u. Both are counts of coordinates below an integer bound.
+    __builtin_prefetch(line_start_.data() + line);
+    const double s = ray.x * d.cos + ray.y * d.sin;
+    const double u = (s - d.s_lo) * scale_;  // s in coordinate units
+    // Forward, the hit is the first coordinate >= u; backward, the last <= u: both follow
+    // from the count of coordinates below an integer bound.
     const int bound = int(std::clamp(reverse ? std::floor(u) + 1 : std::ceil(u), 0.0, 65536.0));
-    const std::size_t i = count_below(first, n, bound);
-    const bool none = reverse ? i == 0 : i == n;
-    const Coord at = first[std::ptrdiff_t(i) - reverse];  // a sentinel when none
-    const double ahead = (at * inv_scale_ + d.s_lo - s) * (reverse ? -1.0 : 1.0);
-    const double hit = (i & 1) ? 0.0 : std::max(0.0, ahead);
-    return inside ? 0.0 : none ? kNoHit : hit;
+    return {nullptr, line, 0, s, d.s_lo, bound, reverse, occupied_.occupied(r, c)};
   }
 
- private:
-  /// Distance along a line in units of 1 / scale_ cells from the direction's s_lo: 16 bits
-  /// halve the memory of floats (the basement map's 1700-cell diagonal gets 1/38-cell steps).
-  using Coord = std::uint16_t;
+  bool step(State& st, double& hit) const {
+    if (!st.first) {
+      st.first = coords_.data() + line_start_[st.line];
+      st.n = line_start_[st.line + 1] - line_start_[st.line];
+      __builtin_prefetch(st.first + st.n / 2);
+      return false;
+    }
+    hit = finish(st);
+    return true;
+  }
 
+  double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
+
+ private:
   /// One stored direction: heading (cos, sin), the lateral coordinate y cos - x sin of the grid's
   /// lowest corner, the origin s_lo of its coordinates along the heading, and its lines
   /// first_line .. first_line + lines - 1.
@@ -98,6 +111,20 @@ class CDDT : public Method {
   /// The directions, from the grid and the bin count alone (so files need not store them).
   void lay_out_directions();
   void build();
+
+  /// The range from the line's coordinates, branch-free after their loads (selects, and a
+  /// search whose step count does not depend on the line), so that a mispredicted branch
+  /// waiting on a cache miss does not throw away the work already started on other rays.
+  /// Entries and exits alternate in one sorted array, so an odd count below the query means
+  /// it is inside an obstacle interval.
+  double finish(const State& st) const {
+    const std::size_t i = count_below(st.first, st.n, st.bound);
+    const bool none = st.reverse ? i == 0 : i == st.n;
+    const Coord at = st.first[std::ptrdiff_t(i) - st.reverse];  // a sentinel when none
+    const double ahead = (at * inv_scale_ + st.s_lo - st.s) * (st.reverse ? -1.0 : 1.0);
+    const double hit = (i & 1) ? 0.0 : std::max(0.0, ahead);
+    return st.inside ? 0.0 : none ? kNoHit : hit;
+  }
 
   /// Coordinates below `bound` among a[0 .. n): a binary search in top_step_'s fixed number of
   /// steps. a[-1] must be readable (coords_ starts with a sentinel).

@@ -45,18 +45,32 @@ class GiantLUT : public Method {
     return table_.size() * sizeof(std::uint16_t) + heading_.size() * sizeof(Heading);
   }
 
-  double cast(const Ray& ray, double /*limit*/) const {
+  /// A query in one step after begin, which prefetches the table entry, so that the batch
+  /// interleaves rays (batch.hpp, has_steps) and their cache misses overlap.
+  struct State {
+    const std::uint16_t* entry;
+    double ahead;  ///< the query's offset from its cell's centre along the bin's heading
+  };
+
+  State begin(const Ray& ray, double /*limit*/) const {
     const OccupancyGrid& g = grid();
     const int c = std::clamp(int(std::floor(ray.x)), 0, g.width() - 1);
     const int r = std::clamp(int(std::floor(ray.y)), 0, g.height() - 1);
     const int k = bins_.nearest(ray.theta);
-    const std::uint16_t v = table_[(std::size_t(r) * g.width() + c) * bins_.count() + k];
+    const std::uint16_t* entry = table_.data() + (std::size_t(r) * g.width() + c) * bins_.count() + k;
+    __builtin_prefetch(entry);
     const Heading& h = heading_[k];
-    const double ahead = (ray.x - c - 0.5) * h.cos + (ray.y - r - 0.5) * h.sin;
-    const double hit = std::max(0.0, v * inv_scale_ - ahead);
-    // Selects, not branches, on the loaded value: see CDDT::cast.
-    return v == 0 ? 0.0 : v == kBeyond ? kNoHit : hit;
+    return {entry, (ray.x - c - 0.5) * h.cos + (ray.y - r - 0.5) * h.sin};
   }
+
+  bool step(State& st, double& hit) const {
+    const std::uint16_t v = *st.entry;
+    // Selects, not branches, on the loaded value (see CDDT::finish).
+    hit = v == 0 ? 0.0 : v == kBeyond ? kNoHit : std::max(0.0, v * inv_scale_ - st.ahead);
+    return true;
+  }
+
+  double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
  private:
   struct Heading {
