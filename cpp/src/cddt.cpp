@@ -1,5 +1,6 @@
 #include "rangelib/cddt.hpp"
 
+#include "rangelib/parallel.hpp"
 #include "rangelib/structure_file.hpp"
 
 #include <limits>
@@ -98,10 +99,14 @@ void CDDT::build() {
     row_start.push_back(std::uint32_t(occupied_cols.size()));
   }
   const double per_cell = kLinesPerCell;
-  std::vector<std::vector<float>> lines;
-  coords_.assign(1, 0);  // sentinel
-  line_start_.assign(1, 1);
-  for (const Direction& d : dirs_) {
+  // Directions are independent: built in parallel, each into its own arrays, then joined.
+  std::vector<std::vector<Coord>> dir_coords(dirs_.size());
+  std::vector<std::vector<std::uint32_t>> dir_counts(dirs_.size());  // coordinates per line
+  // One task per worker, directions dealt round-robin, so that each worker reuses its line
+  // buffers (allocating them per direction cost more than the build itself).
+  const std::size_t workers = std::min<std::size_t>(hardware_threads(), dirs_.size());
+  const auto build_direction = [&](std::size_t k, std::vector<std::vector<float>>& lines) {
+    const Direction& d = dirs_[k];
     lines.resize(d.lines);
     for (auto& line : lines) line.clear();
     // A cell's corners span lateral coordinates base + [lo, hi].
@@ -127,26 +132,46 @@ void CDDT::build() {
         }
       }
     };
-    // Rows in the direction of sin, columns in the direction of cos: every line then meets its
-    // cells in order of increasing distance, so the lines come out sorted.
+    // Rows in the direction of sin, columns in the direction of cos: every line then meets
+    // its cells in order of increasing distance, so the lines come out sorted.
     for (int i = 0; i < g.height(); ++i) {
       const int r = d.sin >= 0 ? i : g.height() - 1 - i;
       const std::uint32_t b = row_start[r], e = row_start[r + 1];
       if (d.cos >= 0)
-        for (std::uint32_t k = b; k < e; ++k) add_cell(r, occupied_cols[k]);
+        for (std::uint32_t q = b; q < e; ++q) add_cell(r, occupied_cols[q]);
       else
-        for (std::uint32_t k = e; k > b; --k) add_cell(r, occupied_cols[k - 1]);
+        for (std::uint32_t q = e; q > b; --q) add_cell(r, occupied_cols[q - 1]);
     }
+    std::size_t total = 0;
+    for (const auto& line : lines) total += line.size();
+    dir_coords[k].reserve(total);
+    dir_counts[k].reserve(lines.size());
     for (const auto& line : lines) {
       for (float t : line)
-        coords_.push_back(Coord(std::clamp(std::round((t - d.s_lo) * scale_), 0.0, double(0xffff))));
-      if (coords_.size() >= std::numeric_limits<std::uint32_t>::max())
-        throw std::length_error("CDDT: too many intervals for 32-bit offsets");
-      line_start_.push_back(std::uint32_t(coords_.size()));
+        dir_coords[k].push_back(Coord(std::clamp(std::round((t - d.s_lo) * scale_), 0.0, 65535.0)));
+      dir_counts[k].push_back(std::uint32_t(line.size()));
     }
+  };
+  parallel_for(workers, int(workers), [&](std::size_t first, std::size_t last) {
+    std::vector<std::vector<float>> lines;
+    for (std::size_t worker = first; worker < last; ++worker)
+      for (std::size_t k = worker; k < dirs_.size(); k += workers) build_direction(k, lines);
+  });
+  std::size_t total = 2;  // the sentinels
+  for (const auto& c : dir_coords) total += c.size();
+  if (total >= std::numeric_limits<std::uint32_t>::max())
+    throw std::length_error("CDDT: too many intervals for 32-bit offsets; use fewer theta_bins");
+  coords_.clear();
+  coords_.reserve(total);
+  coords_.push_back(0);  // sentinel
+  line_start_.assign(1, 1);
+  for (std::size_t k = 0; k < dirs_.size(); ++k) {
+    std::size_t at = coords_.size();
+    for (std::uint32_t n : dir_counts[k]) line_start_.push_back(std::uint32_t(at += n));
+    coords_.insert(coords_.end(), dir_coords[k].begin(), dir_coords[k].end());
+    std::vector<Coord>().swap(dir_coords[k]);  // keep the peak near one copy
   }
   coords_.push_back(0);  // sentinel
-  coords_.shrink_to_fit();
   set_top_step();
 }
 

@@ -110,6 +110,8 @@ class CDDT : public Method {
        std::vector<std::uint32_t> line_start, std::vector<Coord> coords);
   /// The directions, from the grid and the bin count alone (so files need not store them).
   void lay_out_directions();
+  /// Builds the lines, the directions in parallel on all cores (the result does not depend
+  /// on the thread count).
   void build();
 
   /// The range from the line's coordinates, branch-free after their loads (selects, and a
