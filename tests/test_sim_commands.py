@@ -98,3 +98,10 @@ def test_demo_localizes_and_writes_its_outputs(tmp_path, capsys):
     assert metrics["after_convergence"]["ate_position_m"]["rmse"] < 0.1
     for name in ("trajectory.png", "errors.png", "trajectory.tum", "log.log", "ground_truth.tum"):
         assert (tmp_path / name).exists()
+
+
+def test_demo_exits_1_when_the_filter_does_not_localize(tmp_path, capsys):
+    # One particle dropped uniformly on a 1,400 m2 floor cannot find the robot.
+    assert main(["demo", "--out", str(tmp_path), "--particles", "1"]) == 1
+    assert "FAILED" in capsys.readouterr().out
+    assert not json.loads((tmp_path / "eval.json").read_text())["convergence"]["converged"]
