@@ -156,16 +156,21 @@ struct BeamFan {
   std::vector<double> angle, c, s;
 };
 
-/// The queries of the fans of beams from poses first, first + 1, ...: query k is beam k % K of
-/// pose first + k / K. Asked for in order, so each pose is converted to the grid once.
+/// The queries of the fans of beams from poses[0], poses[1], ...: query k is beam k % K of pose
+/// k / K. They must be asked for in order, k = 0, 1, 2, ...: each pose is converted to the grid
+/// once, and no query pays for a division.
 template <class M>
 class FanQueries {
  public:
-  FanQueries(const M& m, const BeamFan& fan, const Pose2* poses) : m_(m), fan_(fan), poses_(poses) {}
+  FanQueries(const M& m, const BeamFan& fan, const Pose2* poses)
+      : m_(m), fan_(fan), poses_(poses), beam_(fan.size()) {}
 
-  GridQuery operator()(std::size_t k) {
-    const std::size_t i = k / fan_.size(), j = k % fan_.size();
-    if (i != pose_) load(i);
+  GridQuery operator()(std::size_t /*k*/) {
+    if (beam_ == fan_.size()) {
+      beam_ = 0;
+      load(pose_ + 1);
+    }
+    const std::size_t j = beam_++;
     if (!valid_ || !std::isfinite(fan_.angle[j])) return {GridQuery::kInvalid, {}, 0.0, 0.0};
     const double dx = ca_ * fan_.c[j] - sa_ * fan_.s[j], dy = sa_ * fan_.c[j] + ca_ * fan_.s[j];
     return grid_query(m_, p_.x(), p_.y(), dx, dy, a_ + fan_.angle[j]);
@@ -186,7 +191,8 @@ class FanQueries {
   const M& m_;
   const BeamFan& fan_;
   const Pose2* poses_;
-  std::size_t pose_ = std::size_t(-1);
+  std::size_t beam_;                    // next beam of the current pose
+  std::size_t pose_ = std::size_t(-1);  // the current pose (none yet)
   bool valid_ = false;
   Eigen::Vector2d p_;
   double a_ = 0.0, ca_ = 0.0, sa_ = 0.0;
