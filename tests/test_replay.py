@@ -16,7 +16,9 @@ from localizer.replay import replay_log
 from localizer.scan_fit import ScanFit
 from localizer.trajectory import read_tum
 
-CONFIG = FilterConfig(particles=1000, laser_offset=CMU_LASER.offset, seed=1, threads=1, beams=30, sigma_hit=2.0)
+# Explicit gates and sensor parameters: these tests are about the loop, not the tuned defaults.
+CONFIG = FilterConfig(particles=1000, laser_offset=CMU_LASER.offset, seed=1, threads=1, beams=30, sigma_hit=2.0,
+                      squash=0.5, update_min_d=0.05, update_min_a=0.05)
 
 
 def test_tracks_a_drive_and_writes_every_scan(tmp_path: Path) -> None:

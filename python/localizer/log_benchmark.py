@@ -42,6 +42,7 @@ class LogRun:
     scans: int
     converged_scan: int | None
     wall_seconds: float
+    final_pose: tuple[float, float, float]
     fit: FitReport | None
 
     @property
@@ -59,18 +60,23 @@ class LogRun:
 
     def row(self) -> str:
         """A Markdown table row (see :data:`HEADER`)."""
+        x, y, theta = self.final_pose
+        final = f"({x:.1f}, {y:.1f}, {np.degrees(theta):.0f} deg)"
         if self.fit is None:
-            return f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | no | - | - | - | - | no |"
+            return f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | no | - | - | - | - | - | {final} | no |"
         return (
             f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | {self.converged_scan} of {self.scans} "
-            f"| {np.median(self.fit.agreement):.2f} | {self.scan_share:.3f} | {self.fit.median_offset_xy * 100:.1f} "
-            f"| {np.degrees(self.fit.median_offset_theta):.2f} | {'yes' if self.succeeded else 'no'} |"
+            f"| {np.median(self.fit.agreement):.2f} | {self.scan_share:.3f} "
+            f"| {np.median(self.fit.corrected_agreement):.2f} ({self.fit.median_residual * 100:+.0f} cm) "
+            f"| {self.fit.median_offset_xy * 100:.1f} | {np.degrees(self.fit.median_offset_theta):.2f} "
+            f"| {final} | {'yes' if self.succeeded else 'no'} |"
         )
 
 
 HEADER = (
-    "| log | seed | replay s | converged at scan | median beam agreement | scans with >= 70% agreement "
-    "| local search median offset cm | deg | success |\n|---|---|---|---|---|---|---|---|---|"
+    "| log | seed | replay s | converged at scan | median beam agreement (20 cm) | scans with >= 70% agreement "
+    "| median agreement without the median residual | local search median offset cm | deg | final pose "
+    "| success |\n|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -99,7 +105,8 @@ def run_log(map: Map, log: str | Path, seed: int, config: RunConfig | None = Non
         scan_fit = ScanFit(map, config.laser.max_range, config.filter.laser_offset, threads=config.filter.threads)
         fit = scan_fit.measure(result.poses, result.ranges, result.angles, first=result.converged_scan,
                                search_every=search_every)
-    return LogRun(Path(log).name, seed, result.scans, result.converged_scan, result.wall_seconds, fit)
+    final = tuple(float(v) for v in result.estimate.pose)
+    return LogRun(Path(log).name, seed, result.scans, result.converged_scan, result.wall_seconds, final, fit)
 
 
 def main(argv: list[str] | None = None) -> int:

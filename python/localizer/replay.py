@@ -51,8 +51,8 @@ class Convergence:
         Share of the total weight in the estimate's cluster.
     """
 
-    position_std: float = 0.25
-    heading_std: float = float(np.deg2rad(5.0))
+    position_std: float = 0.5
+    heading_std: float = float(np.deg2rad(10.0))
     min_weight: float = 0.9
 
     def spread(self, estimate: Estimate) -> tuple[float, float]:
