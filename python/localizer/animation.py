@@ -58,7 +58,7 @@ class ReplayRecorder:
         points = scan_endpoints(step.pose, step.scan.ranges, step.angles, self.laser_offset, self.max_range)
         self.frames.append(Frame(step.scan.t, step.pose.copy(), sample.astype(np.float32), points.astype(np.float32)))
 
-    def save(self, path: str | Path, map: Map, *, max_frames: int = 150, fps: int = 12, dpi: int = 80) -> Path:
+    def save(self, path: str | Path, map: Map, *, max_frames: int = 100, fps: int = 12, dpi: int = 80) -> Path:
         """Render the recording; returns the file written.
 
         Parameters

@@ -63,20 +63,22 @@ class LogRun:
         x, y, theta = self.final_pose
         final = f"({x:.1f}, {y:.1f}, {np.degrees(theta):.0f} deg)"
         if self.fit is None:
-            return f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | no | - | - | - | - | - | {final} | no |"
+            return f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | no | - | - | - | - | - | - | - | {final} | no |"
         return (
             f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | {self.converged_scan} of {self.scans} "
             f"| {np.median(self.fit.agreement):.2f} | {self.scan_share:.3f} "
             f"| {np.median(self.fit.corrected_agreement):.2f} ({self.fit.median_residual * 100:+.0f} cm) "
             f"| {self.fit.median_offset_xy * 100:.1f} | {np.degrees(self.fit.median_offset_theta):.2f} "
+            f"| {self.fit.corrected_median_offset_xy * 100:.1f} | {np.degrees(self.fit.corrected_median_offset_theta):.2f} "
             f"| {final} | {'yes' if self.succeeded else 'no'} |"
         )
 
 
 HEADER = (
     "| log | seed | replay s | converged at scan | median beam agreement (20 cm) | scans with >= 70% agreement "
-    "| median agreement without the median residual | local search median offset cm | deg | final pose "
-    "| success |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    "| median agreement without the median residual | local search median offset cm | deg "
+    "| same, readings without the residual, cm | deg | final pose | success |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 

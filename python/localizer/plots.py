@@ -103,6 +103,7 @@ def plot_run(
     scan_points: np.ndarray | None = None,
     *,
     estimate: np.ndarray | None = None,
+    converged_from: int | None = 0,
     title: str | None = None,
     max_particles: int = 5000,
     seed: int = 0,
@@ -123,6 +124,9 @@ def plot_run(
         (:func:`localizer.scan_projection.scan_endpoints`).
     estimate : array_like, shape (3,), optional
         The final estimate, drawn as an arrow (default: the last trajectory pose).
+    converged_from : int or None
+        Index of the first converged pose; the poses before it (a multi-modal cloud's estimate,
+        which jumps between modes) are drawn faint. None: nothing converged, all faint.
     title : str, optional
     max_particles : int
         Cap on the particles drawn (keeps the file small).
@@ -145,8 +149,14 @@ def plot_run(
     try:
         draw_map(ax, map)
         ax.scatter(particles[:, 0], particles[:, 1], s=3, c="tab:blue", alpha=0.4, lw=0, zorder=2, label="particles")
-        if len(trajectory):
-            ax.plot(trajectory[:, 0], trajectory[:, 1], "-", color="tab:green", lw=1.2, zorder=3, label="estimate")
+        start = len(trajectory) if converged_from is None else max(0, converged_from)
+        if start > 0:
+            before = trajectory[: start + 1]
+            ax.plot(before[:, 0], before[:, 1], ":", color="tab:green", lw=0.8, alpha=0.5, zorder=3,
+                    label="estimate before convergence")
+        if start < len(trajectory):
+            after = trajectory[start:]
+            ax.plot(after[:, 0], after[:, 1], "-", color="tab:green", lw=1.2, zorder=3, label="estimate")
         if scan_points is not None and len(scan_points):
             scan_points = np.asarray(scan_points, dtype=float).reshape(-1, 2)
             ax.scatter(scan_points[:, 0], scan_points[:, 1], s=4, c="tab:orange", lw=0, zorder=4, label="last scan")

@@ -47,6 +47,8 @@ class FitReport:
         Median ``reading - cast`` of the beams within the residual window, metres.
     corrected_agreement : ndarray, shape (S,)
         The agreement of each scan once ``median_residual`` is subtracted from the readings.
+    corrected_best_offsets : ndarray, shape (L, 3)
+        The local search's best offsets on those corrected readings.
     """
 
     scans: np.ndarray
@@ -56,6 +58,7 @@ class FitReport:
     tolerance: float
     median_residual: float = 0.0
     corrected_agreement: np.ndarray | None = None
+    corrected_best_offsets: np.ndarray | None = None
 
     def share_of_scans(self, min_agreement: float = 0.7) -> float:
         """Share of measured scans with at least ``min_agreement`` of their beams agreeing."""
@@ -65,6 +68,16 @@ class FitReport:
     def median_offset_xy(self) -> float:
         """Median distance of the best nearby pose from the estimate, metres."""
         return float(np.median(np.hypot(self.best_offsets[:, 0], self.best_offsets[:, 1])))
+
+    @property
+    def corrected_median_offset_xy(self) -> float:
+        """:attr:`median_offset_xy` of the search on readings without the median residual, metres."""
+        return float(np.median(np.hypot(self.corrected_best_offsets[:, 0], self.corrected_best_offsets[:, 1])))
+
+    @property
+    def corrected_median_offset_theta(self) -> float:
+        """:attr:`median_offset_theta` of the search on readings without the median residual, radians."""
+        return float(np.median(np.abs(self.corrected_best_offsets[:, 2])))
 
     @property
     def median_offset_theta(self) -> float:
@@ -89,6 +102,10 @@ class FitReport:
             "scans_searched": int(self.searched.size),
             "median_best_offset_m": self.median_offset_xy if self.searched.size else None,
             "median_best_offset_deg": float(np.degrees(self.median_offset_theta)) if self.searched.size else None,
+            "median_best_offset_without_residual_m": self.corrected_median_offset_xy if self.searched.size else None,
+            "median_best_offset_without_residual_deg": (
+                float(np.degrees(self.corrected_median_offset_theta)) if self.searched.size else None
+            ),
         }
 
 
@@ -202,4 +219,7 @@ class ScanFit:
         corrected = np.array([share(r, offset) for r in residuals])
         searched = scans[:: max(1, search_every)]
         offsets = np.array([self.best_nearby(poses[i], ranges[i], angles, grid) for i in searched]).reshape(-1, 3)
-        return FitReport(scans, agreement, searched, offsets, self.tolerance, offset, corrected)
+        corrected_offsets = np.array(
+            [self.best_nearby(poses[i], ranges[i] - offset, angles, grid) for i in searched]
+        ).reshape(-1, 3)
+        return FitReport(scans, agreement, searched, offsets, self.tolerance, offset, corrected, corrected_offsets)

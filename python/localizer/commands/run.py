@@ -123,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
 
     last_scan = scan_endpoints(result.estimate.pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
     title = f"{args.log.name}: {result.scans} scans, {config.filter.particles} particles"
-    plot_run(out / "trajectory.png", map, result.poses, result.particles, last_scan, estimate=result.estimate.pose, title=title)
+    plot_run(out / "trajectory.png", map, result.poses, result.particles, last_scan, estimate=result.estimate.pose,
+             converged_from=result.converged_scan, title=title)
     video = recorder.save(out / "replay.mp4", map) if recorder is not None else None
 
     if result.bad_lines:
