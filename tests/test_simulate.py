@@ -210,3 +210,10 @@ def test_kidnapping_teleports_the_truth_but_not_the_odometry(floor):
     others = np.arange(len(true)) != jumps[0]
     np.testing.assert_allclose(seen[others], true[others], atol=1e-9)
     assert floor.is_free(sim.truth[:, :2]).all()
+
+
+def test_kidnap_time_outside_the_drive_is_an_error(floor):
+    from localizer.errors import LocalizerError
+
+    with pytest.raises(LocalizerError, match="kidnap"):
+        simulate(floor, SimulationConfig.with_noise("none", duration=5.0, kidnap_at=7.0))

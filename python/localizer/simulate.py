@@ -254,6 +254,14 @@ class Simulation:
 # --- The path --------------------------------------------------------------------------------
 
 
+def _neighbours(array: np.ndarray, dr: int, dc: int) -> tuple[np.ndarray, np.ndarray]:
+    """Views of a 2D array at every ``(r, c)`` and at ``(r + dr, c + dc)``, for the pairs inside it."""
+    h, w = array.shape
+    r0, r1 = max(0, -dr), h - max(0, dr)
+    c0, c1 = max(0, -dc), w - max(0, dc)
+    return array[r0:r1, c0:c1], array[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+
+
 @dataclass(frozen=True)
 class _Roadmap:
     """The free space as a graph of coarse cells at least ``clearance`` from any non-free cell."""
@@ -284,10 +292,8 @@ class _Roadmap:
         penalty = preferred / np.clip(coarse, 1e-6, preferred)
         rows, cols, costs = [], [], []
         for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-            a = index[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
-            b = index[max(0, dr) : h + min(0, dr) or None, max(0, dc) : w + min(0, dc) or None]
-            pa = penalty[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
-            pb = penalty[max(0, dr) : h + min(0, dr) or None, max(0, dc) : w + min(0, dc) or None]
+            a, b = _neighbours(index, dr, dc)
+            pa, pb = _neighbours(penalty, dr, dc)
             both = (a >= 0) & (b >= 0)
             rows.append(a[both])
             cols.append(b[both])
@@ -301,19 +307,22 @@ class _Roadmap:
         r, c = np.divmod(self.nodes[node], self.clearance.shape[1])
         return self.map.cell_to_world(np.column_stack([(c + 0.5) * self.factor, (r + 0.5) * self.factor]))
 
-    def random_node(self, rng: np.random.Generator, open_space: float = 0.8) -> int:
-        """A random node, preferably one with ``open_space`` metres of clearance."""
+    def open_nodes(self, open_space: float = 0.8) -> np.ndarray:
+        """(V,) bool: nodes with ``open_space`` metres of clearance (or the clearest quarter, if
+        the map has little such space): waypoints away from walls."""
         clear = self.clearance.ravel()[self.nodes]
-        candidates = np.flatnonzero(clear >= min(open_space, np.quantile(clear, 0.75)))
-        return int(rng.choice(candidates))
+        return clear >= min(open_space, np.quantile(clear, 0.75))
+
+    def random_node(self, rng: np.random.Generator) -> int:
+        """A random open node."""
+        return int(rng.choice(np.flatnonzero(self.open_nodes())))
 
     def route(self, start: int, length: float, rng: np.random.Generator, leg: tuple[float, float] = (5.0, 25.0)) -> np.ndarray:
         """A polyline (P, 2), world metres, at least ``length`` long: shortest paths from ``start``
         through random waypoints, each ``leg`` metres of path cost from the previous one."""
         points = [self.world(np.array([start]))]
         total, node = 0.0, start
-        clear = self.clearance.ravel()[self.nodes]
-        open_nodes = clear >= min(0.8, np.quantile(clear, 0.75))
+        open_nodes = self.open_nodes()
         while total < length:
             cost, predecessors = csgraph.dijkstra(self.graph, directed=False, indices=node, return_predecessors=True)
             candidates = np.flatnonzero(open_nodes & (cost >= leg[0]) & (cost <= leg[1]))
@@ -413,7 +422,9 @@ def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int 
     times = times[order]
     is_scan = order >= len(odometry_times)
 
-    kidnap = config.kidnap_at if config.kidnap_at is not None and 0 < config.kidnap_at < config.duration else None
+    kidnap = config.kidnap_at
+    if kidnap is not None and not 0 < kidnap < config.duration:
+        raise LocalizerError(f"kidnap time {kidnap} s is not within the drive (0, {config.duration}) s")
     first = config.duration if kidnap is None else kidnap
     path_t, path_poses = _drive(roadmap, roadmap.random_node(rng), config, first, rng)
     truth = _sample(path_t, path_poses, times)
