@@ -38,11 +38,20 @@ MAPS = {
 #: Noise level -> (position RMSE m, heading RMSE deg) after convergence that a run must beat.
 THRESHOLDS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
 MODES = ("tracking", "global")
-#: Filter settings on top of the run defaults for every run: a beam-model table that spans the
-#: whole 20 m ray-casting range (401 cells of 5 cm; the default of 201 cells of one map cell covers
-#: only 10 m on a 5 cm map, so a long corridor's far end tells the filter nothing and it drifts
-#: along the corridor).
-SIM_FILTER: dict[str, Any] = {"table_width": 401, "metres_per_cell": 0.05}
+#: Filter settings on top of the run defaults for every run, pinned so that the table can be
+#: reproduced whatever the defaults become: the sensor model and gates of the defaults the table
+#: was measured with, and a beam-model table that spans the whole 20 m ray-casting range (401
+#: cells of 5 cm; 201 cells of one map cell cover only 10 m on a 5 cm map, so a long corridor's
+#: far end tells the filter nothing and it drifts along the corridor).
+SIM_FILTER: dict[str, Any] = {
+    "beams": 60,
+    "sigma_hit": 8.0,
+    "squash": 1 / 2.2,
+    "update_min_d": 0.05,
+    "update_min_a": 0.05,
+    "table_width": 401,
+    "metres_per_cell": 0.05,
+}
 #: ... and per mode: global localization over a whole map needs a dense initial cloud.
 MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"particles": 20_000, "beams": 30}}
 
