@@ -196,6 +196,8 @@ py::class_<M> bind_method(py::module_& m, const char* name, const char* doc) {
         return std::const_pointer_cast<OccupancyGrid>(self.grid_ptr());
       }, "The OccupancyGrid this method answers for.")
       .def_property_readonly("max_range", &M::max_range, "Maximum range, metres.")
+      .def_property_readonly("memory_bytes", &M::memory_bytes,
+                             "Bytes of the method's own structure (the grid it shares not counted).")
       .def("calc_range",
            [](const M& self, double x, double y, double theta) {
              return cast_world(self, x, y, theta);
@@ -469,8 +471,6 @@ CDDT
       .def_property_readonly("pruned", &CDDT::pruned, "Whether ``prune`` has run.")
       .def_property_readonly("theta_bins", &CDDT::theta_bins, "Heading bins over the full turn.")
       .def_property_readonly("intervals", &CDDT::intervals, "Obstacle intervals stored.")
-      .def_property_readonly("memory_bytes", &CDDT::memory_bytes,
-                             "Bytes of the structure (the grid it shares not counted).")
       .def("save", [](const CDDT& self, const std::filesystem::path& path) {
              self.save(path.string());
            }, py::arg("path"), R"(Writes the structure to ``path`` (with the grid's shape, resolution,
@@ -520,8 +520,6 @@ max_bytes : int
            }, py::arg("grid"), py::arg("theta_bins") = kDefaultLutBins,
            "Bytes a build needs (table plus scratch), compared with ``max_bytes``.")
       .def_property_readonly("theta_bins", &GiantLUT::theta_bins, "Heading bins over the full turn.")
-      .def_property_readonly("memory_bytes", &GiantLUT::memory_bytes,
-                             "Bytes of the table (the grid it shares not counted).")
       .def("save", [](const GiantLUT& self, const std::filesystem::path& path) {
              self.save(path.string());
            }, py::arg("path"), "Writes the table to ``path`` (see ``CDDT.save``).")

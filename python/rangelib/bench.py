@@ -4,8 +4,9 @@ Run ``python -m rangelib.bench --map PATH.png`` (``--help`` for the flags). It p
 with, per method: build seconds, structure memory, Mrays/s of ``calc_range_many`` (random
 queries), ``calc_range_repeat_angles`` (1000 poses x 100 beams) and ``eval_sensor_model``
 (1000 x 100, a 201 x 201 table) at 1 and 2 threads (medians of ``--runs`` runs), and accuracy
-against the exact caster (Bresenham): the share of rays within 0.5 / 1 / 2 cells and the mean
-absolute error in cells.
+against an exact caster (Bresenham, or with ``--exact numpy`` the numpy reference
+``rangelib.reference``, which BL and RM are then measured against too): the share of rays
+within 0.5 / 1 / 2 cells and the mean absolute error in cells.
 
 Queries are uniform over the map rectangle with uniform headings in [-pi, pi), from a seeded
 generator; the beam fans span [-pi/2, pi/2]. Dark pixels (< 128) of the image are occupied,
@@ -24,11 +25,14 @@ import numpy as np
 from PIL import Image
 
 import rangelib
+from rangelib.reference import reference_ranges
 
 METHODS = ("bl", "rm", "cddt", "pcddt", "glt")
 
 
-def load_image_grid(path: str | Path, resolution: float) -> rangelib.OccupancyGrid:
+def load_image_grid(
+    path: str | Path, resolution: float, origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+) -> rangelib.OccupancyGrid:
     """Grid of a benchmark image: pixels darker than 128 are occupied; the top row is largest y.
 
     Parameters
@@ -37,15 +41,22 @@ def load_image_grid(path: str | Path, resolution: float) -> rangelib.OccupancyGr
         PNG (or any image PIL reads; colour is converted to grey).
     resolution : float
         Metres per pixel.
+    origin : (float, float, float)
+        World pose of the lower-left corner, metres and radians.
     """
     Image.MAX_IMAGE_PIXELS = None  # the scale-test maps have 120 M pixels
     with Image.open(path) as image:
         grey = np.asarray(image.convert("L"))
-    return rangelib.OccupancyGrid(np.flipud(grey < 128), resolution)
+    return rangelib.OccupancyGrid(np.flipud(grey < 128), resolution, origin)
 
 
-def random_poses(grid: rangelib.OccupancyGrid, n: int, rng: np.random.Generator) -> np.ndarray:
+def random_poses(grid: rangelib.OccupancyGrid, n: int, rng: np.random.Generator, margin: float = 0.0) -> np.ndarray:
     """Poses uniform over the grid's world rectangle, headings uniform in [-pi, pi).
+
+    Parameters
+    ----------
+    margin : float
+        Grow the rectangle by this fraction of its size on each side (queries from outside).
 
     Returns
     -------
@@ -53,8 +64,8 @@ def random_poses(grid: rangelib.OccupancyGrid, n: int, rng: np.random.Generator)
         ``(x, y, theta)``, metres and radians, world frame.
     """
     h, w = grid.shape
-    xy = grid.cell_to_world(np.c_[rng.uniform(0, w, n), rng.uniform(0, h, n)])
-    return np.c_[xy, rng.uniform(-np.pi, np.pi, n)]
+    uv = np.c_[rng.uniform(-margin * w, (1 + margin) * w, n), rng.uniform(-margin * h, (1 + margin) * h, n)]
+    return np.c_[grid.cell_to_world(uv), rng.uniform(-np.pi, np.pi, n)]
 
 
 def build_method(name: str, grid: rangelib.OccupancyGrid, max_range: float, theta_bins: int):
@@ -88,7 +99,7 @@ class Row:
 
     method: str
     build_s: float
-    memory_mib: float | None
+    memory_mib: float
     rates: dict[tuple[str, int], float]
     within: tuple[float, float, float] | None  # shares within 0.5, 1, 2 cells
     mean_error: float | None  # cells
@@ -103,6 +114,7 @@ def measure(
     runs: int,
     seed: int,
     cpu_clock: bool,
+    exact_caster: str = "bl",
 ) -> list[Row]:
     """Builds and times each method; see the module docstring for what is measured."""
     rng = np.random.default_rng(seed)
@@ -113,13 +125,16 @@ def measure(
     angles = np.linspace(-np.pi / 2, np.pi / 2, 100)
     observed = rng.uniform(0, max_range, 100)
     table = rng.uniform(0.01, 1.0, (201, 201))
-    exact = rangelib.Bresenham(grid, max_range).calc_range_many(poses, out=np.empty(queries))
+    if exact_caster == "numpy":
+        exact = reference_ranges(grid, max_range, poses)
+    else:
+        exact = rangelib.Bresenham(grid, max_range).calc_range_many(poses, out=np.empty(queries))
     rows = []
     for name in methods:
         start = time.perf_counter()
         method = build_method(name, grid, max_range, theta_bins)
         build_s = time.perf_counter() - start
-        memory = getattr(method, "memory_bytes", None)
+        memory = method.memory_bytes
         many = np.empty(queries, np.float32)
         fan = np.empty((1000, 100), np.float32)
         calls = {
@@ -133,11 +148,11 @@ def measure(
                 seconds = median_seconds(lambda: run(threads), runs, cpu_clock and threads == 1)
                 rates[call, threads] = rays / seconds / 1e6
         within, mean_error = None, None
-        if name != "bl":
+        if name != "bl" or exact_caster == "numpy":
             error = np.abs(method.calc_range_many(poses, out=np.empty(queries)) - exact) / res
             within = tuple(float(np.mean(error <= e)) for e in (0.5, 1.0, 2.0))
             mean_error = float(np.mean(error))
-        rows.append(Row(name.upper(), build_s, None if memory is None else memory / 2**20, rates, within, mean_error))
+        rows.append(Row(name.upper(), build_s, memory / 2**20, rates, within, mean_error))
     return rows
 
 
@@ -151,9 +166,8 @@ def format_table(rows: Sequence[Row]) -> str:
     for r in rows:
         rates = " | ".join(f"{r.rates[c, t]:.2f}" for c in ("many", "repeat", "sensor") for t in (1, 2))
         acc = " | ".join(f"{100 * w:.1f}%" for w in r.within) if r.within else "exact | exact | exact"
-        memory = f"{r.memory_mib:.1f}" if r.memory_mib is not None else "-"
         err = f"{r.mean_error:.3f}" if r.mean_error is not None else "0"
-        lines.append(f"| {r.method} | {r.build_s:.3f} | {memory} | {rates} | {acc} | {err} |")
+        lines.append(f"| {r.method} | {r.build_s:.3f} | {r.memory_mib:.1f} | {rates} | {acc} | {err} |")
     return "\n".join(lines)
 
 
@@ -168,6 +182,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=5, help="timed runs per figure; the median is shown (5)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--exact", choices=("bl", "numpy"), default="bl",
+        help="exact caster for accuracy: Bresenham (bl), or the slow numpy reference (numpy) to check BL and RM too",
+    )
+    parser.add_argument(
         "--cpu-clock", action="store_true", help="time 1-thread runs by this thread's CPU time (for a shared machine)"
     )
     args = parser.parse_args(argv)
@@ -177,12 +195,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
     grid = load_image_grid(args.map, args.resolution)
     rows = measure(
-        grid, methods, args.max_range_cells, args.theta_bins, args.queries, args.runs, args.seed, args.cpu_clock
+        grid, methods, args.max_range_cells, args.theta_bins, args.queries, args.runs, args.seed, args.cpu_clock,
+        args.exact,
     )
     h, w = grid.shape
     print(
         f"{Path(args.map).name} ({h} x {w}), max range {args.max_range_cells:g} cells, theta_bins {args.theta_bins}, "
-        f"{args.queries} random queries, medians of {args.runs} runs, Mrays/s"
+        f"{args.queries} random queries, medians of {args.runs} runs, Mrays/s, accuracy against {args.exact}"
         + (" (1-thread columns by CPU time)" if args.cpu_clock else "")
     )
     print(format_table(rows))

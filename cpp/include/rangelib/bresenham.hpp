@@ -21,6 +21,9 @@ class Bresenham : public Method {
  public:
   using Method::Method;
 
+  /// Nothing beyond the grid.
+  std::size_t memory_bytes() const { return 0; }
+
   double cast(const Ray& ray, double limit) const {
     const OccupancyGrid& g = grid();
     const int w = g.width(), h = g.height();
