@@ -169,7 +169,7 @@ void CDDT::build() {
     std::size_t at = coords_.size();
     for (std::uint32_t n : dir_counts[k]) line_start_.push_back(std::uint32_t(at += n));
     coords_.insert(coords_.end(), dir_coords[k].begin(), dir_coords[k].end());
-    std::vector<Coord>().swap(dir_coords[k]);  // keep the peak near one copy
+    std::vector<Coord>().swap(dir_coords[k]);  // freed as soon as copied
   }
   coords_.push_back(0);  // sentinel
   set_top_step();
