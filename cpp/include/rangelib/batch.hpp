@@ -50,13 +50,27 @@ GridQuery grid_query(const M& m, double x, double y, double dx, double dy, doubl
   return {GridQuery::kCast, {x + t0 * dx, y + t0 * dy, dx, dy, theta}, t0, t1 - t0};
 }
 
+/// Methods that answer from a ray's start and heading alone, never its direction vector, say
+/// `static constexpr bool kUsesDirection = false;` and their rays that start inside the grid
+/// skip the sine and cosine (a quarter of a table lookup's time).
+template <class M, class = void>
+struct uses_direction : std::true_type {};
+template <class M>
+struct uses_direction<M, std::void_t<decltype(M::kUsesDirection)>>
+    : std::bool_constant<M::kUsesDirection> {};
+
 /// The query of a world ray (metres, radians).
 template <class M>
 GridQuery world_query(const M& m, double x, double y, double theta) {
   if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(theta))
     return {GridQuery::kInvalid, {}, 0.0, 0.0};
-  const Eigen::Vector2d p = m.grid().world_to_grid({x, y});
-  const double a = m.grid().world_to_grid_angle(theta);
+  const OccupancyGrid& g = m.grid();
+  const Eigen::Vector2d p = g.world_to_grid({x, y});
+  const double a = g.world_to_grid_angle(theta);
+  if constexpr (!uses_direction<M>::value) {
+    if (p.x() >= 0.0 && p.x() <= g.width() && p.y() >= 0.0 && p.y() <= g.height())
+      return {GridQuery::kCast, {p.x(), p.y(), kNaN, kNaN, a}, 0.0, m.max_cells()};
+  }
   return grid_query(m, p.x(), p.y(), std::cos(a), std::sin(a), a);
 }
 
@@ -67,14 +81,23 @@ struct has_steps : std::false_type {};
 template <class M>
 struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
 
+/// A stepped method whose fans of beams read adjacent memory, so that they have no cache miss
+/// to overlap, says `static constexpr bool kFanLanes = false;` and walks fans one ray at a time.
+template <class M, class = void>
+struct fan_lanes : has_steps<M> {};
+template <class M>
+struct fan_lanes<M, std::void_t<decltype(M::kFanLanes)>>
+    : std::bool_constant<M::kFanLanes && has_steps<M>::value> {};
+
 /// Rays walked side by side by a stepped method; four measured best on ray marching.
 constexpr int kLanes = 4;
 
 /// Casts the queries query_at(0), ..., query_at(n - 1) (asked for in that order) and calls
-/// sink(i, range_metres) for each, NaN for an invalid query. A method with steps walks kLanes
-/// rays interleaved: a walk waits on a memory load every step, and independent walks side by
-/// side let the processor overlap those waits. Each result is the same as a lone cast's.
-template <class M, class QueryAt, class Sink>
+/// sink(i, range_metres) for each, NaN for an invalid query. With `Lanes` (a method with
+/// steps), kLanes rays are walked interleaved: a walk waits on a memory load every step, and
+/// independent walks side by side let the processor overlap those waits. Each result is the
+/// same as a lone cast's.
+template <bool Lanes, class M, class QueryAt, class Sink>
 void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
   const double max_cells = m.max_cells(), res = m.grid().resolution();
   // Reports a query that needs no walking; true if it did.
@@ -86,7 +109,7 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
   const auto finish = [&](std::size_t i, double t0, double hit) {
     sink(i, std::min(max_cells, t0 + hit) * res);
   };
-  if constexpr (!has_steps<M>::value) {
+  if constexpr (!Lanes) {
     for (std::size_t i = 0; i < n; ++i) {
       const GridQuery q = query_at(i);
       if (!settle(i, q)) finish(i, q.t0, m.cast(q.ray, q.limit));
@@ -138,7 +161,7 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
 template <class M>
 double cast_world(const M& m, double x, double y, double theta) {
   double range = kNaN;
-  cast_stream(m, 1, [&](std::size_t) { return world_query(m, x, y, theta); },
+  cast_stream<false>(m, 1, [&](std::size_t) { return world_query(m, x, y, theta); },
               [&](std::size_t, double r) { range = r; });
   return range;
 }
@@ -206,7 +229,7 @@ inline Pose2 pose_at(const double* poses, std::size_t i) {
 template <class M, class T>
 void calc_range_many(const M& m, const double* poses, std::size_t n, T* out, int threads) {
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
-    cast_stream(
+    cast_stream<has_steps<M>::value>(
         m, e - b,
         [&](std::size_t k) {
           const Pose2 p = pose_at(poses, b + k);
@@ -225,7 +248,7 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> chunk(e - b);
     for (std::size_t i = b; i < e; ++i) chunk[i - b] = pose_at(poses, i);
-    cast_stream(m, (e - b) * k, FanQueries<M>(m, fan, chunk.data()),
+    cast_stream<fan_lanes<M>::value>(m, (e - b) * k, FanQueries<M>(m, fan, chunk.data()),
                 [&](std::size_t q, double r) { out[b * k + q] = T(r); });
   });
 }
@@ -275,7 +298,7 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
         const double c = std::cos(p.theta), s = std::sin(p.theta);
         sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
       }
-      cast_stream(m, count * beams, FanQueries<M>(m, fan, sensors.data()),
+      cast_stream<fan_lanes<M>::value>(m, count * beams, FanQueries<M>(m, fan, sensors.data()),
                   [&](std::size_t q, double r) { ranges[q] = r; });
       for (std::size_t i = 0; i < count; ++i) {
         const Pose2& q = sensors[i];

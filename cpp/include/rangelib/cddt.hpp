@@ -27,6 +27,7 @@ namespace rangelib {
 /// discretization are the only approximations.
 class CDDT : public Method {
  public:
+  static constexpr bool kUsesDirection = false;  ///< start and heading suffice (batch.hpp)
   /// Lateral lines per cell of width: half-cell lines measured 2 points more rays within a cell
   /// of exact than one line per cell at 1440 bins (BENCHMARKS.md).
   static constexpr int kLinesPerCell = 2;

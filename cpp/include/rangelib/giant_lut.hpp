@@ -23,6 +23,8 @@ namespace rangelib {
 /// backwards, carrying the entry of the next obstacle.
 class GiantLUT : public Method {
  public:
+  static constexpr bool kUsesDirection = false;  ///< start and heading suffice (batch.hpp)
+  static constexpr bool kFanLanes = false;  ///< a fan reads one cell's adjacent bins
   static constexpr std::uint16_t kBeyond = 0xffff;
   static constexpr std::size_t kDefaultMaxBytes = std::size_t(4) << 30;
 
