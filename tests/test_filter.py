@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import rangelib
+from scipy.spatial import cKDTree
 
 from localizer.errors import LocalizerError
 from localizer.filter import FilterConfig, ParticleFilter
@@ -78,7 +79,7 @@ def test_methods_map_to_rangelib(rooms):
 
 
 def test_initialize_global_covers_free_space(rooms):
-    pf = ParticleFilter(rooms, FilterConfig(particles=20000))
+    pf = ParticleFilter(rooms, FilterConfig(particles=20000, initial_particles_factor=1.0))
     pf.initialize_global()
     assert pf.particles.shape == (20000, 3)
     assert rooms.is_free(pf.particles[:, :2]).all()
@@ -231,3 +232,67 @@ def test_tracking_in_the_stata_basement(seed):
     for delta in odometry:
         dead.append(compose(dead[-1], delta))
     assert np.hypot(*(dead[-1][:2] - truth[-1, :2])) > errors.max()
+
+
+def test_global_initialization_keeps_clear_of_walls(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=2000, initial_particles_factor=5.0, init_clearance=0.3))
+    pf.initialize_global()
+    assert pf.n == 10000  # the large initial cloud
+    rows, cols, _ = rooms.cell_index(pf.particles[:, :2])
+    walls = cKDTree(np.argwhere(~rooms.free))  # occupied and unknown cells
+    clearance = walls.query(np.column_stack([rows, cols]))[0] * rooms.resolution
+    assert clearance.min() >= 0.3 - 1e-9
+    everywhere = ParticleFilter(rooms, FilterConfig(particles=10000, initial_particles_factor=1.0, init_clearance=0.0))
+    everywhere.initialize_global()
+    rows, cols, _ = rooms.cell_index(everywhere.particles[:, :2])
+    assert (walls.query(np.column_stack([rows, cols]))[0] * rooms.resolution < 0.3).mean() > 0.05
+
+
+def recovering_filter(rooms, **changes):
+    config = FilterConfig(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0, laser_offset=(0.0, 0.0, 0.0),
+                          recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, **changes)
+    return ParticleFilter(rooms, config)
+
+
+def test_augmented_mcl_injects_only_when_the_likelihood_drops(rooms):
+    pf = recovering_filter(rooms)
+    pose = np.array([3.0, 1.0, 0.5])
+    pf.initialize_pose(pose, np.diag([0.01, 0.01, 0.001]))
+    angles = np.linspace(-1.5, 1.5, 30)
+    scan = pf.caster.calc_range_repeat_angles(pose[None], angles)[0]
+    for _ in range(10):  # steady: the scan keeps fitting
+        pf.update(scan, angles)
+    assert pf.injected == 0 and pf.injection_probability < 0.05
+    elsewhere = pf.caster.calc_range_repeat_angles(np.array([[5.0, 0.5, 2.5]]), angles)[0]
+    pf.update(elsewhere, angles)  # kidnapped: the likelihood collapses
+    pf.update(elsewhere, angles)
+    assert pf.injected > 0.3 * pf.n
+    assert rooms.is_free(pf.particles[:, :2]).all()
+    off = ParticleFilter(rooms, dataclasses.replace(pf.config, recovery_alpha_slow=0.0, recovery_alpha_fast=0.0))
+    off.initialize_pose(pose, np.diag([0.01, 0.01, 0.001]))
+    for ranges in [scan] * 10 + [elsewhere] * 2:
+        off.update(ranges, angles)
+    assert off.injected == 0 and off.injection_probability == 0.0
+
+
+def test_augmented_mcl_averages_do_not_underflow(rooms):
+    pf = recovering_filter(rooms, beams=0, squash=1.0)
+    pf = ParticleFilter(rooms, dataclasses.replace(pf.config, resample_threshold=0.0))  # keep the averages
+    pf.initialize_pose([3.0, 1.0, 0.5])
+    angles = np.linspace(-np.pi, np.pi, 2000, endpoint=False)
+    pf.update(np.full(2000, 1.0), angles)
+    pf.update(np.full(2000, 0.0), angles)  # log-likelihoods of thousands below 0
+    assert np.isfinite(pf.log_w_slow) and np.isfinite(pf.log_w_fast) and pf.log_w_slow < -1000
+    assert 0.4 < pf.injection_probability <= 1.0  # 1 - (1 - alpha_fast) / (1 - alpha_slow) after a collapse
+
+
+def test_kld_sampling_shrinks_a_converged_cloud(rooms):
+    pf = ParticleFilter(rooms, FilterConfig(particles=1000, initial_particles_factor=20.0))
+    pf.initialize_global()
+    assert pf.n == 20000 and pf.kld_count(pf.particles) == 20000  # spread over the map: the cap
+    pf.resample()
+    assert pf.n == 20000
+    pf.initialize_pose([3.0, 1.0, 0.5], np.diag([1e-4, 1e-4, 1e-4]))  # one bin or a few
+    pf.resample()
+    assert pf.n == 1000 and pf.weights.shape == (1000,)
+    assert pf.kld_count(pf.random_poses(200)) > pf.kld_count(pf.particles[:200])

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from localizer.casters import METHODS, make_caster
 from localizer.errors import LocalizerError
@@ -40,7 +41,12 @@ class FilterConfig:
     """
 
     # --- particles, ray casting, run-time
-    particles: int = _param(5000, "number of particles N")
+    particles: int = _param(5000, "number of particles N (the fewest KLD-sampling keeps)")
+    initial_particles_factor: float = _param(
+        10.0, "a global initialization draws this many times particles, also KLD-sampling's cap (1 = fixed count)"
+    )
+    kld_epsilon: float = _param(0.05, "KLD-sampling: bound on the K-L distance to the true posterior")
+    kld_z: float = _param(2.33, "KLD-sampling: upper standard normal quantile of the bound (2.33 = 99%)")
     method: str = _param("rm", f"ray-casting method, one of {list(METHODS)}")
     max_range: float = _param(20.0, "ray-casting range cap, metres (readings beyond count as max range)")
     theta_bins: int = _param(0, "heading bins of cddt / pcddt / glt, 0 = rangelib's default")
@@ -79,6 +85,9 @@ class FilterConfig:
     # --- initialization, estimate, update gates
     init_sigma_xy: float = _param(0.5, "std of x and y around an initial pose, metres")
     init_sigma_theta: float = _param(0.4, "std of the heading around an initial pose, radians")
+    init_clearance: float = _param(0.25, "global initialization only where the nearest wall or unknown cell is this far, metres")
+    recovery_alpha_slow: float = _param(0.0, "augmented MCL: rate of the long-term likelihood average, 0 = no injection")
+    recovery_alpha_fast: float = _param(0.0, "augmented MCL: rate of the short-term likelihood average, 0 = no injection")
     estimator: str = _param("cluster", f"pose estimate, one of {list(ESTIMATORS)}")
     cluster_xy: float = _param(0.5, "cluster bucket size in x and y, metres")
     cluster_theta: float = _param(float(np.deg2rad(10.0)), "cluster bucket size in heading, radians")
@@ -89,6 +98,10 @@ class FilterConfig:
         object.__setattr__(self, "laser_offset", tuple(float(v) for v in self.laser_offset))
         checks = [
             (self.particles >= 1, "particles must be >= 1"),
+            (self.initial_particles_factor >= 1, "initial_particles_factor must be >= 1"),
+            (0 < self.kld_epsilon and self.kld_z > 0, "kld_epsilon and kld_z must be > 0"),
+            (0 <= self.recovery_alpha_slow <= 1 and 0 <= self.recovery_alpha_fast <= 1,
+             "recovery_alpha_slow and recovery_alpha_fast must be in [0, 1]"),
             (self.method in METHODS, f"method must be one of {list(METHODS)}"),
             (self.max_range > 0, "max_range must be > 0"),
             (self.threads >= 0, "threads must be >= 0"),
@@ -108,7 +121,7 @@ class FilterConfig:
         nonnegative = [
             "odom_alpha1", "odom_alpha2", "odom_alpha3", "odom_alpha4", "motion_sigma_x", "motion_sigma_y",
             "motion_sigma_theta", "motion_k_trans", "motion_k_rot", "init_sigma_xy", "init_sigma_theta",
-            "update_min_d", "update_min_a",
+            "update_min_d", "update_min_a", "init_clearance",
         ]  # fmt: skip
         checks += [(getattr(self, name) >= 0, f"{name} must be >= 0") for name in nonnegative]
         for ok, message in checks:
@@ -166,6 +179,16 @@ class FilterConfig:
         dx, dy, dtheta = np.asarray(since_update, dtype=float).reshape(3)
         return bool(np.hypot(dx, dy) >= self.update_min_d or abs(dtheta) >= self.update_min_a)
 
+    @property
+    def max_particles(self) -> int:
+        """The largest particle count: a global initialization's, KLD-sampling's cap."""
+        return max(self.particles, int(round(self.particles * self.initial_particles_factor)))
+
+    @property
+    def recovers(self) -> bool:
+        """Whether augmented MCL injects random particles (both rates set, fast above slow)."""
+        return 0 < self.recovery_alpha_slow < self.recovery_alpha_fast
+
     def motion_noise(self) -> MotionNoise | None:
         """The configured noise model, None when ``deterministic``."""
         if self.deterministic:
@@ -220,13 +243,17 @@ class ParticleFilter:
         self.ess = float(n)
         self.weight_resets = 0
         self.resamples = 0
-        self._log_weights = np.empty(n)
-        self._free_cells: np.ndarray | None = None
+        self.injected = 0
+        # Augmented MCL's long- and short-term averages of the mean likelihood, as logs (the
+        # likelihoods of a 30-beam scan underflow float64); None until the first update.
+        self.log_w_slow: float | None = None
+        self.log_w_fast: float | None = None
+        self._spawn_cells: np.ndarray | None = None
 
     @property
     def n(self) -> int:
-        """Number of particles."""
-        return self.config.particles
+        """Number of particles (KLD-sampling changes it at each resampling)."""
+        return len(self.particles)
 
     def _set(self, particles: np.ndarray) -> None:
         particles[:, 2] = wrap_angle(particles[:, 2])
@@ -234,17 +261,32 @@ class ParticleFilter:
         self.weights = np.full(self.n, 1.0 / self.n)
         self.ess = float(self.n)
 
-    def initialize_global(self) -> None:
-        """Particles uniform over the map's free space (position uniform in free cells, any heading)."""
-        if self._free_cells is None:
-            self._free_cells = np.flatnonzero(self.map.free)
-            if len(self._free_cells) == 0:
+    def spawn_cells(self) -> np.ndarray:
+        """Flat indices of the free cells where a random particle may go.
+
+        Those at least ``init_clearance`` from every cell that is not free (occupied or unknown),
+        where the robot fits; all free cells if none is that far.
+        """
+        if self._spawn_cells is None:
+            free = self.map.free
+            clearance = distance_transform_edt(free) * self.map.resolution  # to the nearest non-free cell
+            roomy = free & (clearance >= self.config.init_clearance)
+            self._spawn_cells = np.flatnonzero(roomy if roomy.any() else free)
+            if len(self._spawn_cells) == 0:
                 raise LocalizerError("the map has no free cell to put particles in")
-        cells = self._free_cells[self.rng.integers(len(self._free_cells), size=self.n)]
+        return self._spawn_cells
+
+    def random_poses(self, count: int) -> np.ndarray:
+        """``count`` poses (count, 3) uniform over :meth:`spawn_cells`, any heading."""
+        cells = self.spawn_cells()
+        cells = cells[self.rng.integers(len(cells), size=count)]
         rows, cols = np.divmod(cells, self.map.shape[1])
-        uv = np.stack([cols, rows], axis=-1) + self.rng.random((self.n, 2))
-        xy = self.map.cell_to_world(uv)
-        self._set(np.column_stack([xy, self.rng.uniform(-np.pi, np.pi, self.n)]))
+        uv = np.stack([cols, rows], axis=-1) + self.rng.random((count, 2))
+        return np.column_stack([self.map.cell_to_world(uv), self.rng.uniform(-np.pi, np.pi, count)])
+
+    def initialize_global(self) -> None:
+        """``max_particles`` particles uniform over the free space where the robot fits, any heading."""
+        self._set(self.random_poses(self.config.max_particles))
 
     def initialize_pose(self, pose: np.ndarray, cov: np.ndarray | None = None) -> None:
         """Particles Gaussian around ``pose`` (3,) with covariance ``cov`` (3, 3).
@@ -274,7 +316,7 @@ class ParticleFilter:
         angles : array_like, shape (K,)
             Beam angles relative to the laser heading, radians.
         """
-        log_w = self.sensor_model.weights(self.particles, ranges, angles, out=self._log_weights)
+        log_w = self.sensor_model.weights(self.particles, ranges, angles)
         with np.errstate(divide="ignore"):
             log_w += np.log(self.weights)  # weights carry over when the last update did not resample
         log_w[np.isnan(log_w)] = -np.inf
@@ -284,16 +326,71 @@ class ParticleFilter:
             self.weights = np.full(self.n, 1.0 / self.n)
         else:
             weights = np.exp(log_w - best)
-            self.weights = weights / weights.sum()
+            total = weights.sum()
+            self.weights = weights / total
+            self._track_likelihood(best + np.log(total))  # log of the weighted mean likelihood
         self.ess = effective_sample_size(self.weights)
         if should_resample(self.ess, self.n, self.config.resample_threshold):
             self.resample()
 
+    def _track_likelihood(self, log_mean: float) -> None:
+        """Move augmented MCL's averages toward this update's mean likelihood (Prob. Rob. table 8.3)."""
+        cfg = self.config
+        if self.log_w_slow is None or self.log_w_fast is None:
+            self.log_w_slow = self.log_w_fast = log_mean
+            return
+        for name, alpha in (("log_w_slow", cfg.recovery_alpha_slow), ("log_w_fast", cfg.recovery_alpha_fast)):
+            if alpha > 0:  # w += alpha (mean - w), in log space
+                old = getattr(self, name)
+                setattr(self, name, float(np.logaddexp(np.log1p(-alpha) + old if alpha < 1 else -np.inf,
+                                                       np.log(alpha) + log_mean)))
+
+    @property
+    def injection_probability(self) -> float:
+        """Augmented MCL's share of random particles at the next resampling, max(0, 1 - w_fast / w_slow)."""
+        if not self.config.recovers or self.log_w_slow is None or self.log_w_fast is None:
+            return 0.0
+        return max(0.0, 1.0 - float(np.exp(min(self.log_w_fast - self.log_w_slow, 0.0))))
+
+    def kld_count(self, particles: np.ndarray) -> int:
+        """Particles KLD-sampling wants for a cloud like ``particles`` (N, 3) (Fox 2003).
+
+        With ``k`` occupied bins (``cluster_xy`` x ``cluster_xy`` x ``cluster_theta``), the
+        count that bounds the K-L distance by ``kld_epsilon`` with probability given by
+        ``kld_z``, clipped to ``[particles, max_particles]``.
+        """
+        cfg = self.config
+        scale = np.array([cfg.cluster_xy, cfg.cluster_xy, cfg.cluster_theta])
+        bins = np.floor(particles / scale).astype(np.int64)
+        bins -= bins.min(axis=0)
+        span = bins.max(axis=0) + 1
+        k = len(np.unique((bins[:, 0] * span[1] + bins[:, 1]) * span[2] + bins[:, 2]))
+        if k <= 1:
+            return cfg.particles
+        a = 2.0 / (9.0 * (k - 1))
+        wanted = (k - 1) / (2.0 * cfg.kld_epsilon) * (1.0 - a + np.sqrt(a) * cfg.kld_z) ** 3
+        return int(np.clip(np.ceil(wanted), cfg.particles, cfg.max_particles))
+
     def resample(self) -> None:
-        """Draw a new, equally weighted particle set with the configured resampler."""
-        index = self._resample(self.weights, self.n, self.rng)
-        self.particles = self.particles[index]
-        self.weights = np.full(self.n, 1.0 / self.n)
+        """Draw a new, equally weighted particle set with the configured resampler.
+
+        The count is KLD-sampling's (:meth:`kld_count` of a ``max_particles`` draw) when
+        ``initial_particles_factor`` exceeds 1; then augmented MCL replaces a
+        ``injection_probability`` share of them by random poses and restarts its averages.
+        """
+        cfg = self.config
+        count = self.n
+        if cfg.max_particles > cfg.particles:
+            largest = self.particles[self._resample(self.weights, cfg.max_particles, self.rng)]
+            count = self.kld_count(largest)
+        particles = self.particles[self._resample(self.weights, count, self.rng)]
+        injected = self.rng.binomial(count, self.injection_probability)
+        if injected:
+            particles[self.rng.choice(count, injected, replace=False)] = self.random_poses(injected)
+            self.injected += injected
+            self.log_w_slow = self.log_w_fast = None
+        self.particles = particles
+        self.weights = np.full(count, 1.0 / count)
         self.resamples += 1
 
     def estimate(self) -> Estimate:
