@@ -22,9 +22,24 @@ from localizer.errors import LocalizerError
 #: The demo's drive.
 DURATION = 60.0
 NOISE = "some"
-#: Filter settings of the demo on top of the run defaults: global localization on a whole floor
-#: needs a dense initial cloud; few beams and an update every 40 cm (or 0.3 rad) keep it fast.
-DEMO_FILTER = {"particles": 50_000, "beams": 20, "update_min_d": 0.4, "update_min_a": 0.3}
+#: Filter settings of the demo on top of the run defaults. Global localization on a whole floor
+#: needs a dense initial cloud: the defaults' 5000 particles with a 10x initial cloud that
+#: KLD-sampling shrinks once the robot is found. The giant lookup table (built in a second or two
+#: here), few beams and an update every 40 cm (or 0.3 rad) keep it to seconds. The sensor table of
+#: one map cell per table cell, sigma_hit and the 20 m range are pinned: the demo was tuned with
+#: them, whatever the run defaults become.
+DEMO_FILTER = {
+    "particles": 5000,
+    "initial_particles_factor": 10.0,
+    "method": "glt",
+    "beams": 20,
+    "update_min_d": 0.4,
+    "update_min_a": 0.3,
+    "max_range": 20.0,
+    "table_width": 201,
+    "metres_per_cell": 0.0,
+    "sigma_hit": 6.0,
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -39,6 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=Path("demo"), help="output directory (default: demo)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the floor, the drive and the filter")
     parser.add_argument("--particles", type=int, help=f"particles (default {DEMO_FILTER['particles']})")
+    parser.add_argument("--method", help="ray casting: bl, rm, cddt, pcddt or glt (default: the run default)")
     parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
     parser.set_defaults(func=run)
 
@@ -71,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"simulated {DURATION:.0f} s drive, noise '{NOISE}', {len(sim.scan_times)} scans")
 
     overrides = dict(DEMO_FILTER, seed=args.seed, laser_offset=sim_config.laser.offset)
-    overrides.update({k: v for k, v in (("particles", args.particles), ("threads", args.threads)) if v is not None})
+    flags = {"particles": args.particles, "method": args.method, "threads": args.threads}
+    overrides.update({k: v for k, v in flags.items() if v is not None})
     config = RunConfig().with_filter(**overrides)
     result = replay_log(
         map, out / "log.log", config.filter, laser=sim_config.laser, tum_path=out / "trajectory.tum", convergence=config.convergence

@@ -51,6 +51,12 @@ SIM_FILTER: dict[str, Any] = {
     "update_min_a": 0.05,
     "table_width": 401,
     "metres_per_cell": 0.05,
+    "max_range": 20.0,
+    "initial_particles_factor": 1.0,
+    "odom_alpha1": 0.05,
+    "odom_alpha2": 0.05,
+    "odom_alpha3": 0.05,
+    "odom_alpha4": 0.01,
 }
 #: ... and per mode: global localization over a whole map needs a dense initial cloud.
 MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"particles": 20_000, "beams": 30}}
