@@ -85,7 +85,8 @@ def test_run_replays_a_simulated_log_unchanged(simulated, tmp_path):
     assert code == 0
     est_t, est = read_tum(tmp_path / "trajectory.tum")
     np.testing.assert_allclose(est_t, times, atol=1e-6)
-    assert np.hypot(*(est[-20:, :2] - truth[-20:, :2]).T).max() < 0.15
+    # Tracked throughout (the run defaults' 0.3 m gates dead-reckon between updates: ~10 cm).
+    assert np.hypot(*(est[10:, :2] - truth[10:, :2]).T).max() < 0.3
 
 
 @pytest.mark.slow
