@@ -12,7 +12,9 @@ import pytest
 from localizer.errors import LocalizerError
 from localizer.logs import CMU_LASER, Laser, Odometry, read_cmu_log, write_cmu_log
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu-wean"
+from maps_for_tests import DATA
+
+CMU = DATA / "cmu-wean"
 
 
 def _count_kinds(path: Path) -> tuple[int, int]:
@@ -24,7 +26,7 @@ def _count_kinds(path: Path) -> tuple[int, int]:
 
 @pytest.mark.parametrize("name", ["robotdata1.log.gz", "robotdata2.log.gz"])
 def test_real_logs(name: str) -> None:
-    path = DATA / name
+    path = CMU / name
     records = list(read_cmu_log(path))
     odometry = [r for r in records if isinstance(r, Odometry)]
     scans = [r for r in records if isinstance(r, Laser)]
@@ -52,7 +54,7 @@ def test_real_logs(name: str) -> None:
 
 
 def test_first_records_in_metres() -> None:
-    first = next(iter(read_cmu_log(DATA / "robotdata1.log.gz")))
+    first = next(iter(read_cmu_log(CMU / "robotdata1.log.gz")))
     assert isinstance(first, Laser)
     np.testing.assert_allclose(first.pose, [-0.94234001, -1.39953995, -1.342158])
     np.testing.assert_allclose(first.ranges[:3], [0.66, 0.66, 0.66])
@@ -123,7 +125,7 @@ def test_missing_file(tmp_path: Path) -> None:
 
 
 def test_truncated_gzip(tmp_path: Path) -> None:
-    data = (DATA / "robotdata1.log.gz").read_bytes()
+    data = (CMU / "robotdata1.log.gz").read_bytes()
     path = tmp_path / "cut.log.gz"
     path.write_bytes(data[: len(data) // 2])
     with pytest.raises(LocalizerError, match="cannot read"):

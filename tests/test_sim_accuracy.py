@@ -11,15 +11,14 @@ import pytest
 from localizer.experiments.sim_table import MAPS, THRESHOLDS, run_case
 from localizer.maps import load_map
 
-pytestmark = [
-    pytest.mark.slow,
-    pytest.mark.skipif(not MAPS["wean"].exists(), reason="shared data not found"),
-]
+from maps_for_tests import DATA
+
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def wean():
-    return load_map(MAPS["wean"])
+    return load_map(DATA / MAPS["wean"])
 
 
 @pytest.mark.parametrize(

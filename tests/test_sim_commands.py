@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,9 +11,9 @@ from localizer.cli import main
 from localizer.logs import Laser, read_cmu_log
 from localizer.trajectory import read_tum, write_tum
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+from maps_for_tests import DATA
+
 BASEMENT = DATA / "mit-stata" / "basement_fixed.map.yaml"
-needs_basement = pytest.mark.skipif(not BASEMENT.exists(), reason="shared data not found")
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +24,6 @@ def simulated(tmp_path_factory):
     return out
 
 
-@needs_basement
 def test_simulate_writes_a_cmu_log_and_ground_truth(simulated, capsys):
     scans = [r for r in read_cmu_log(simulated / "log.log") if isinstance(r, Laser)]
     assert len(scans) == 80 and all(len(s.ranges) == 180 for s in scans)
@@ -35,7 +33,6 @@ def test_simulate_writes_a_cmu_log_and_ground_truth(simulated, capsys):
     assert config["laser"]["beams"] == 180 and config["duration"] == 8
 
 
-@needs_basement
 def test_simulate_other_laser_layout_and_noise_override(tmp_path):
     code = main(["simulate", "--map", str(BASEMENT), "--out", str(tmp_path), "--duration", "2", "--noise", "none",
                  "--beams", "61", "--fov", "4.7", "--max-rate", "0.5", "--seed", "1"])
@@ -53,7 +50,6 @@ def test_simulate_bad_input_is_a_clear_error(tmp_path, capsys):
         main(["simulate", "--map", "m.yaml", "--out", "o", "--noise", "loud"])
 
 
-@needs_basement
 def test_eval_of_the_truth_against_itself_and_a_shifted_copy(simulated, tmp_path, capsys):
     times, truth = read_tum(simulated / "ground_truth.tum")
     write_tum(tmp_path / "est.tum", times, truth + [0.03, 0.04, np.deg2rad(1.0)])
@@ -75,7 +71,6 @@ def test_eval_malformed_trajectory_exits_2(tmp_path, capsys):
     assert "est.tum:1" in capsys.readouterr().err
 
 
-@needs_basement
 def test_run_replays_a_simulated_log_unchanged(simulated, tmp_path):
     """`localizer run` takes the simulator's log as it is and tracks the truth."""
     times, truth = read_tum(simulated / "ground_truth.tum")

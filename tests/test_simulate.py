@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,8 @@ from localizer.motion_model import compose, relative, wrap_angle
 from localizer.simulate import NOISE_LEVELS, ScanNoise, SimulationConfig, simulate
 from localizer.trajectory import read_tum
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+from maps_for_tests import DATA
+
 BASEMENT = DATA / "mit-stata" / "basement_fixed.map.yaml"
 
 

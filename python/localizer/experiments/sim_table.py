@@ -30,10 +30,11 @@ from localizer.run_config import RunConfig
 from localizer.simulate import NOISE_LEVELS, SimulationConfig, simulate
 from localizer.trajectory import read_tum
 
-DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data"
+#: The maps of the table, inside the shared data folder (``--data``; by default where it lies
+#: beside the project, seen from the project root).
 MAPS = {
-    "basement": DATA / "mit-stata" / "basement_fixed.map.yaml",
-    "wean": DATA / "cmu-wean" / "wean.dat.gz",
+    "basement": Path("mit-stata") / "basement_fixed.map.yaml",
+    "wean": Path("cmu-wean") / "wean.dat.gz",
 }
 #: Noise level -> (position RMSE m, heading RMSE deg) after convergence that a run must beat.
 THRESHOLDS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
@@ -148,6 +149,7 @@ def markdown(rows: list[Row]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m localizer.experiments.sim_table", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, default=Path("../shared/data"), help="the shared data folder")
     parser.add_argument("--maps", nargs="+", default=list(MAPS), choices=list(MAPS))
     parser.add_argument("--noise", nargs="+", default=list(NOISE_LEVELS), choices=list(NOISE_LEVELS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
@@ -163,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for map_name in args.maps:
-            map = load_map(MAPS[map_name])
+            map = load_map(args.data / MAPS[map_name])
             for noise in args.noise:
                 for seed in args.seeds:
                     for mode in args.modes:
