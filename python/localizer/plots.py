@@ -19,6 +19,7 @@ from localizer.maps import Map  # noqa: E402
 
 if TYPE_CHECKING:
     from localizer.evaluate import Evaluation
+    from localizer.replay import ReplayResult
 
 # Cell classes as drawn: free white, unknown light grey, occupied black.
 _FREE, _UNKNOWN, _OCCUPIED = 0, 1, 2
@@ -227,3 +228,23 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
     finally:
         plt.close(fig)
     return path
+
+
+def plot_replay(path: str | Path, map: Map, result: ReplayResult, *, title: str | None = None) -> Path:
+    """``plot_run`` of a replayed log: the last scan is drawn from the pose estimated at that
+    scan (the trajectory's last pose; the filter's own estimate may be some gated scans older).
+
+    Parameters
+    ----------
+    path : path
+        The image file.
+    map : Map
+    result : localizer.replay.ReplayResult
+    title : str, optional
+    """
+    from localizer.scan_projection import scan_endpoints
+
+    last_pose = np.asarray(result.poses[-1], dtype=float)
+    scan = scan_endpoints(last_pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
+    return plot_run(path, map, result.poses, result.particles, scan, estimate=last_pose,
+                    converged_from=result.converged_scan, title=title)

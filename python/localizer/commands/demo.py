@@ -63,10 +63,9 @@ def run(args: argparse.Namespace) -> int:
     from localizer.demo_map import build_demo_map
     from localizer.evaluate import evaluate, write_metrics
     from localizer.maps import load_map
-    from localizer.plots import plot_errors, plot_run
+    from localizer.plots import plot_errors, plot_replay
     from localizer.replay import replay_log
     from localizer.run_config import RunConfig
-    from localizer.scan_projection import scan_endpoints
     from localizer.simulate import SimulationConfig, simulate
     from localizer.trajectory import read_tum
 
@@ -97,9 +96,7 @@ def run(args: argparse.Namespace) -> int:
     metrics = evaluation.metrics()
     write_metrics(out / "eval.json", metrics)
     (out / "summary.json").write_text(json.dumps({**result.summary(), "parameters": config.to_dict()}, indent=2) + "\n")
-    last_scan = scan_endpoints(result.estimate.pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
-    plot_run(out / "trajectory.png", map, result.poses, result.particles, last_scan, estimate=result.estimate.pose,
-             title=f"demo: global localization, {config.filter.particles} particles")
+    plot_replay(out / "trajectory.png", map, result, title=f"demo: global localization, {config.filter.particles} particles")
     plot_errors(out / "errors.png", evaluation, map, title="demo: error against ground truth")
 
     conv = metrics["convergence"]

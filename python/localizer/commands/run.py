@@ -118,13 +118,10 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
 
     write_summary(out / "summary.json", args, config, result)
-    from localizer.plots import plot_run
-    from localizer.scan_projection import scan_endpoints
+    from localizer.plots import plot_replay
 
-    last_scan = scan_endpoints(result.estimate.pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
-    title = f"{args.log.name}: {result.scans} scans, {config.filter.particles} particles"
-    plot_run(out / "trajectory.png", map, result.poses, result.particles, last_scan, estimate=result.estimate.pose,
-             converged_from=result.converged_scan, title=title)
+    plot_replay(out / "trajectory.png", map, result,
+                title=f"{args.log.name}: {result.scans} scans, {config.filter.particles} particles")
     video = recorder.save(out / "replay.mp4", map) if recorder is not None else None
 
     if result.bad_lines:
