@@ -279,6 +279,22 @@ py::class_<M> bind_method(py::module_& m, const char* name, const char* doc) {
 
 std::shared_ptr<const OccupancyGrid> const_grid(const std::shared_ptr<OccupancyGrid>& g) { return g; }
 
+/// A method built from a grid and a maximum range alone.
+template <class M>
+void bind_grid_method(py::module_& m, const char* name, const std::string& summary) {
+  static const std::string doc = summary + R"(
+
+Parameters
+----------
+grid : OccupancyGrid
+max_range : float
+    Maximum range, metres.)";
+  bind_method<M>(m, name, doc.c_str())
+      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range) {
+             return M(const_grid(g), max_range);
+           }), py::arg("grid"), py::arg("max_range"));
+}
+
 std::shared_ptr<OccupancyGrid> make_grid(const py::object& occupied_obj, double resolution,
                                          const Triple& origin) {
   py::array a = py::array::ensure(occupied_obj);
@@ -389,27 +405,9 @@ ndarray, same shape, float64
 
   m.def("hardware_threads", &hardware_threads, "Number of hardware threads.");
 
-  bind_method<Bresenham>(m, "Bresenham", R"(Exact cell-by-cell ray walk (BL).
-
-Parameters
-----------
-grid : OccupancyGrid
-max_range : float
-    Maximum range, metres.)")
-      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range) {
-             return Bresenham(const_grid(g), max_range);
-           }), py::arg("grid"), py::arg("max_range"));
-  bind_method<RayMarching>(m, "RayMarching", R"(Ray marching on a distance transform (RM), exact at walls.
-
-Parameters
-----------
-grid : OccupancyGrid
-max_range : float
-    Maximum range, metres.)")
-      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range) {
-             return RayMarching(const_grid(g), max_range);
-           }), py::arg("grid"), py::arg("max_range"));
-
+  bind_grid_method<Bresenham>(m, "Bresenham", "Exact cell-by-cell ray walk (BL).");
+  bind_grid_method<RayMarching>(m, "RayMarching",
+                                "Ray marching on a distance transform (RM), exact at walls.");
   bind_method<CDDT>(m, "CDDT", R"(Compressed Directional Distance Transform (CDDT / PCDDT).
 
 For each of ``theta_bins`` headings, the obstacle intervals crossed by lines parallel to it,
