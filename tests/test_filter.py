@@ -125,7 +125,7 @@ def test_update_normalizes_and_resamples(rooms):
     carried = pf.weights.copy()
     pf.update(scan, angles)  # weights carry over: the second update sharpens them
     assert effective(pf.weights) < effective(carried)
-    always = ParticleFilter(rooms, FilterConfig(particles=2000, resample_threshold=1.0))
+    always = ParticleFilter(rooms, FilterConfig(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0))
     always.initialize_pose([3.0, 1.0, 0.5])
     always.update(scan, angles)
     assert always.resamples == 1 and np.all(always.weights == 1 / 2000)
@@ -278,10 +278,11 @@ def test_augmented_mcl_injects_only_when_the_likelihood_drops(rooms):
 def test_augmented_mcl_averages_do_not_underflow(rooms):
     pf = recovering_filter(rooms, beams=0, squash=1.0)
     pf = ParticleFilter(rooms, dataclasses.replace(pf.config, resample_threshold=0.0))  # keep the averages
-    pf.initialize_pose([3.0, 1.0, 0.5])
+    pose = np.array([3.0, 1.0, 0.5])
+    pf.initialize_pose(pose, np.diag([1e-4, 1e-4, 1e-4]))
     angles = np.linspace(-np.pi, np.pi, 2000, endpoint=False)
-    pf.update(np.full(2000, 1.0), angles)
-    pf.update(np.full(2000, 0.0), angles)  # log-likelihoods of thousands below 0
+    pf.update(pf.caster.calc_range_repeat_angles(pose[None], angles)[0], angles)
+    pf.update(np.full(2000, 0.0), angles)  # every beam says "touching a wall": thousands below 0
     assert np.isfinite(pf.log_w_slow) and np.isfinite(pf.log_w_fast) and pf.log_w_slow < -1000
     assert 0.4 < pf.injection_probability <= 1.0  # 1 - (1 - alpha_fast) / (1 - alpha_slow) after a collapse
 

@@ -103,7 +103,8 @@ def box_map() -> Map:
 
 
 def test_weights_match_numpy_evaluation(box_map):
-    config = FilterConfig(beams=0, laser_offset=(0.25, 0.05, 0.1), squash=0.5, max_range=6.0, threads=1)
+    config = FilterConfig(beams=0, laser_offset=(0.25, 0.05, 0.1), squash=0.5, max_range=6.0, threads=1,
+                          table_width=201, metres_per_cell=0.0)
     caster = rangelib.Bresenham(box_map.grid, config.max_range)
     model = SensorModel(caster, config)
     rng = np.random.default_rng(3)
