@@ -29,7 +29,7 @@ def rooms() -> Map:
 
 def test_config_round_trip_and_documentation():
     config = FilterConfig()
-    assert config.method == "rm" and config.init_sigma_xy == 0.5 and config.init_sigma_theta == 0.4
+    assert config.method == "glt" and config.init_sigma_xy == 0.5 and config.init_sigma_theta == 0.4
     assert FilterConfig.from_dict(config.to_dict()) == config
     changed = FilterConfig.from_dict({"particles": 123, "laser_offset": [0.25, 0, 0], "metres_per_cell": 0.1, "squash": 1})
     assert changed.particles == 123 and changed.laser_offset == (0.25, 0.0, 0.0) and changed.squash == 1.0
@@ -70,12 +70,18 @@ def test_update_gates():
 def test_methods_map_to_rangelib(rooms):
     assert isinstance(ParticleFilter(rooms, FilterConfig(method="bl", particles=10)).caster, rangelib.Bresenham)
     assert isinstance(ParticleFilter(rooms, FilterConfig(method="rm", particles=10)).caster, rangelib.RayMarching)
-    for method, class_name in [("cddt", "CDDT"), ("pcddt", "CDDT"), ("glt", "GiantLUT")]:
-        if hasattr(rangelib, class_name):
-            assert isinstance(ParticleFilter(rooms, FilterConfig(method=method, particles=10)).caster, getattr(rangelib, class_name))
-        else:
-            with pytest.raises(LocalizerError, match=f"rangelib.{class_name}"):
-                ParticleFilter(rooms, FilterConfig(method=method, particles=10))
+    assert isinstance(ParticleFilter(rooms, FilterConfig(method="cddt", particles=10)).caster, rangelib.CDDT)
+    pruned = ParticleFilter(rooms, FilterConfig(method="pcddt", particles=10)).caster
+    assert isinstance(pruned, rangelib.CDDT) and pruned.pruned
+    assert isinstance(ParticleFilter(rooms, FilterConfig(method="glt", particles=10)).caster, rangelib.GiantLUT)
+
+
+def test_a_lookup_table_over_budget_is_a_clear_error():
+    from localizer.casters import make_caster
+
+    grid = rangelib.OccupancyGrid(np.zeros((20000, 20000), bool), 0.05)  # 80 GB of table at 108 bins
+    with pytest.raises(LocalizerError, match="glt ray caster.*cddt"):
+        make_caster(grid, "glt", 10.0)
 
 
 def test_initialize_global_covers_free_space(rooms):

@@ -8,14 +8,14 @@ import rangelib
 
 from localizer.errors import LocalizerError
 
-# name -> (rangelib class name, keyword arguments)
+# name -> (rangelib class, keyword arguments)
 DISCRETIZED = ("cddt", "pcddt", "glt")  # methods with a theta_bins parameter
-METHODS: dict[str, tuple[str, dict[str, Any]]] = {
-    "bl": ("Bresenham", {}),
-    "rm": ("RayMarching", {}),
-    "cddt": ("CDDT", {}),
-    "pcddt": ("CDDT", {"prune": True}),
-    "glt": ("GiantLUT", {}),
+METHODS: dict[str, tuple[type, dict[str, Any]]] = {
+    "bl": (rangelib.Bresenham, {}),
+    "rm": (rangelib.RayMarching, {}),
+    "cddt": (rangelib.CDDT, {}),
+    "pcddt": (rangelib.CDDT, {"prune": True}),
+    "glt": (rangelib.GiantLUT, {}),
 }
 
 
@@ -27,14 +27,16 @@ def make_caster(grid: rangelib.OccupancyGrid, method: str, max_range: float, the
     Raises
     ------
     LocalizerError
-        For an unknown method name, or one whose class this rangelib build does not have.
+        For an unknown method name, or a structure rangelib refuses to build (a lookup table
+        over its memory budget, say).
     """
     if method not in METHODS:
         raise LocalizerError(f"unknown ray-casting method {method!r}; choose one of {list(METHODS)}")
-    class_name, kwargs = METHODS[method]
-    cls = getattr(rangelib, class_name, None)
-    if cls is None:
-        raise LocalizerError(f"method {method!r} needs rangelib.{class_name}, which this rangelib build does not have")
+    cls, kwargs = METHODS[method]
     if theta_bins > 0 and method in DISCRETIZED:
         kwargs = {**kwargs, "theta_bins": int(theta_bins)}
-    return cls(grid, float(max_range), **kwargs)
+    try:
+        return cls(grid, float(max_range), **kwargs)
+    except ValueError as error:
+        hint = " (method cddt needs far less memory)" if method == "glt" else ""
+        raise LocalizerError(f"cannot build the {method} ray caster: {error}{hint}") from None
