@@ -45,6 +45,7 @@ MODES = ("tracking", "global")
 #: cells of 5 cm; 201 cells of one map cell cover only 10 m on a 5 cm map, so a long corridor's
 #: far end tells the filter nothing and it drifts along the corridor).
 SIM_FILTER: dict[str, Any] = {
+    "method": "rm",
     "beams": 60,
     "sigma_hit": 8.0,
     "squash": 1 / 2.2,
