@@ -29,7 +29,7 @@ def rooms() -> Map:
 
 def test_config_round_trip_and_documentation():
     config = FilterConfig()
-    assert config.method == "glt" and config.init_sigma_xy == 0.5 and config.init_sigma_theta == 0.4
+    assert config.method == "rm" and config.init_sigma_xy == 0.5 and config.init_sigma_theta == 0.4
     assert FilterConfig.from_dict(config.to_dict()) == config
     changed = FilterConfig.from_dict({"particles": 123, "laser_offset": [0.25, 0, 0], "metres_per_cell": 0.1, "squash": 1})
     assert changed.particles == 123 and changed.laser_offset == (0.25, 0.0, 0.0) and changed.squash == 1.0

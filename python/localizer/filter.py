@@ -47,7 +47,7 @@ class FilterConfig:
     )
     kld_epsilon: float = _param(0.05, "KLD-sampling: bound on the K-L distance to the true posterior")
     kld_z: float = _param(2.33, "KLD-sampling: upper standard normal quantile of the bound (2.33 = 99%)")
-    method: str = _param("glt", f"ray-casting method, one of {list(METHODS)} (glt: the fastest filter step; cddt for maps too big for its table)")
+    method: str = _param("rm", f"ray-casting method, one of {list(METHODS)} (rm is exact; glt is the fastest)")
     max_range: float = _param(81.83, "ray-casting range cap, metres (readings beyond count as max range; the CMU laser's)")
     theta_bins: int = _param(0, "heading bins of cddt / pcddt / glt, 0 = rangelib's default")
     threads: int = _param(0, "worker threads of the ray-casting kernel, 0 = all cores")
