@@ -96,6 +96,14 @@ def draw_pose(ax: Axes, pose: np.ndarray, *, length: float = 0.6, colour: str = 
     )
 
 
+def _save(fig: plt.Figure, path: Path) -> Path:
+    """Lay out ``fig`` and write it to ``path``, creating its folder; returns ``path``."""
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
+
+
 def plot_run(
     path: str | Path,
     map: Map,
@@ -166,12 +174,9 @@ def plot_run(
         ax.legend(loc="upper right", markerscale=4)
         if title:
             ax.set_title(title)
-        fig.tight_layout()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
+        return _save(fig, path)
     finally:
         plt.close(fig)
-    return path
 
 
 def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = None, *, title: str | None = None) -> Path:
@@ -222,12 +227,9 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
         ax_pos.legend(loc="upper right")
         if title:
             fig.suptitle(title)
-        fig.tight_layout()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
+        return _save(fig, path)
     finally:
         plt.close(fig)
-    return path
 
 
 def plot_replay(path: str | Path, map: Map, result: ReplayResult, *, title: str | None = None) -> Path:
