@@ -33,7 +33,7 @@ struct GridQuery {
 template <class M>
 GridQuery grid_query(const M& m, double x, double y, double dx, double dy, double theta) {
   const double w = m.grid().width(), h = m.grid().height(), max_cells = m.max_cells();
-  if (x >= 0.0 && x <= w && y >= 0.0 && y <= h)  // starts inside: nothing to clip
+  if (m.grid().contains(x, y))  // starts inside: nothing to clip
     return {GridQuery::kCast, {x, y, dx, dy, theta}, 0.0, max_cells};
   // Slab clipping of the ray to [0, w] x [0, h].
   double t0 = 0.0, t1 = max_cells;
@@ -68,7 +68,7 @@ GridQuery world_query(const M& m, double x, double y, double theta) {
   const Eigen::Vector2d p = g.world_to_grid({x, y});
   const double a = g.world_to_grid_angle(theta);
   if constexpr (!uses_direction<M>::value) {
-    if (p.x() >= 0.0 && p.x() <= g.width() && p.y() >= 0.0 && p.y() <= g.height())
+    if (g.contains(p.x(), p.y()))
       return {GridQuery::kCast, {p.x(), p.y(), kNaN, kNaN, a}, 0.0, m.max_cells()};
   }
   return grid_query(m, p.x(), p.y(), std::cos(a), std::sin(a), a);

@@ -34,6 +34,10 @@ class OccupancyGrid {
   const std::vector<std::uint8_t>& cells() const { return cells_; }
 
   bool inside(int r, int c) const { return r >= 0 && c >= 0 && r < height_ && c < width_; }
+  /// Whether grid point (x, y), in cells, lies in the closed grid rectangle [0, W] x [0, H].
+  bool contains(double x, double y) const {
+    return x >= 0.0 && x <= width_ && y >= 0.0 && y <= height_;
+  }
   /// Unchecked: the caller has tested `inside(r, c)`.
   bool occupied(int r, int c) const { return cells_[std::size_t(r) * width_ + c] != 0; }
 
