@@ -131,7 +131,7 @@ def test_update_normalizes_and_resamples(rooms):
     carried = pf.weights.copy()
     pf.update(scan, angles)  # weights carry over: the second update sharpens them
     assert effective(pf.weights) < effective(carried)
-    always = ParticleFilter(rooms, FilterConfig(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0))
+    always = ParticleFilter(rooms, FilterConfig(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0, keep_modes=0))
     always.initialize_pose([3.0, 1.0, 0.5])
     always.update(scan, angles)
     assert always.resamples == 1 and np.all(always.weights == 1 / 2000)
@@ -256,7 +256,7 @@ def test_global_initialization_keeps_clear_of_walls(rooms):
 
 def recovering_filter(rooms, **changes):
     config = FilterConfig(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0, laser_offset=(0.0, 0.0, 0.0),
-                          recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, **changes)
+                          recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, keep_modes=0, **changes)
     return ParticleFilter(rooms, config)
 
 
@@ -303,3 +303,45 @@ def test_kld_sampling_shrinks_a_converged_cloud(rooms):
     pf.resample()
     assert pf.n == 1000 and pf.weights.shape == (1000,)
     assert pf.kld_count(pf.random_poses(200)) > pf.kld_count(pf.particles[:200])
+
+
+def two_modes(rooms, light_log_weight: float, **changes) -> ParticleFilter:
+    """950 particles around one pose and 50 around another 2 m away, the 50 carrying
+    ``exp(light_log_weight)`` of the heavy mode's total weight."""
+    pf = ParticleFilter(rooms, FilterConfig(particles=1000, initial_particles_factor=1.0, **changes))
+    rng = np.random.default_rng(5)
+    heavy = np.array([2.0, 0.5, 0.3]) + rng.normal(0.0, [0.05, 0.05, 0.02], (950, 3))
+    light = np.array([4.0, 0.5, 0.3]) + rng.normal(0.0, [0.05, 0.05, 0.02], (50, 3))
+    pf.particles = np.vstack([heavy, light])
+    weights = np.concatenate([np.full(950, 1 / 950), np.full(50, np.exp(light_log_weight) / 50)])
+    pf.weights = weights / weights.sum()
+    return pf
+
+
+def light_mode(pf: ParticleFilter) -> np.ndarray:
+    return pf.particles[:, 0] > 3.0
+
+
+@pytest.mark.parametrize("log_weight", [-5.0, -20.0, -45.0])
+def test_resampling_keeps_a_light_mode_with_its_weight(rooms, log_weight):
+    pf = two_modes(rooms, log_weight)
+    pf.resample()
+    light = light_mode(pf)
+    assert light.sum() >= pf.config.mode_particles  # topped up to the minimum
+    assert pf.weights.sum() == pytest.approx(1.0)
+    share = np.exp(log_weight) / (1 + np.exp(log_weight))
+    assert pf.weights[light].sum() == pytest.approx(share, rel=1e-9)  # the mode's weight is unchanged
+    assert np.ptp(pf.weights[light]) <= 1e-12 * pf.weights[light].max()  # shared equally in the mode
+    # The light mode's particles were drawn from its own members: they stay where it was.
+    assert np.all(np.abs(pf.particles[light, 0] - 4.0) < 0.3)
+
+
+@pytest.mark.parametrize(
+    "changes, log_weight",
+    [({"keep_modes": 0}, -20.0), ({"keep_modes": 1}, -20.0), ({}, -60.0)],  # off / only the heaviest / under the floor
+)
+def test_resampling_lets_a_light_mode_go(rooms, changes, log_weight):
+    pf = two_modes(rooms, log_weight, **changes)
+    pf.resample()
+    assert not light_mode(pf).any()
+    assert np.all(pf.weights == 1 / pf.n)

@@ -18,7 +18,7 @@ from scipy.ndimage import distance_transform_edt
 
 from localizer.casters import METHODS, make_caster
 from localizer.errors import LocalizerError
-from localizer.estimate import ESTIMATORS, Estimate, estimate_pose
+from localizer.estimate import ESTIMATORS, Estimate, cluster_labels, estimate_pose
 from localizer.maps import Map
 from localizer.motion_model import GaussianNoise, MotionNoise, OdometryNoise, sample_motion, wrap_angle
 from localizer.resampling import RESAMPLERS, effective_sample_size, resampler, should_resample
@@ -82,6 +82,9 @@ class FilterConfig:
     # --- resampling (Probabilistic Robotics 4.3.4)
     resampler: str = _param("systematic", f"resampling scheme, one of {list(RESAMPLERS)}")
     resample_threshold: float = _param(0.5, "resample when ESS < threshold * N (1.0 = always)")
+    keep_modes: int = _param(8, "resampling keeps this many of the heaviest clusters alive, however light (0 = off)")
+    mode_particles: int = _param(100, "... with at least this many particles each (weighted by the cluster's share)")
+    mode_log_floor: float = _param(50.0, "... while a cluster's log weight is within this of the heaviest's")
     # --- initialization, estimate, update gates
     init_sigma_xy: float = _param(0.5, "std of x and y around an initial pose, metres")
     init_sigma_theta: float = _param(0.4, "std of the heading around an initial pose, radians")
@@ -372,10 +375,11 @@ class ParticleFilter:
         return int(np.clip(np.ceil(wanted), cfg.particles, cfg.max_particles))
 
     def resample(self) -> None:
-        """Draw a new, equally weighted particle set with the configured resampler.
+        """Draw a new particle set with the configured resampler.
 
         The count is KLD-sampling's (:meth:`kld_count` of a ``max_particles`` draw) when
-        ``initial_particles_factor`` exceeds 1; then augmented MCL replaces a
+        ``initial_particles_factor`` exceeds 1; light clusters are topped up (:meth:`_keep_modes`,
+        the one case where the new weights are not all equal); then augmented MCL replaces a
         ``injection_probability`` share of them by random poses and restarts its averages.
         """
         cfg = self.config
@@ -383,15 +387,55 @@ class ParticleFilter:
         if cfg.max_particles > cfg.particles:
             largest = self.particles[self._resample(self.weights, cfg.max_particles, self.rng)]
             count = self.kld_count(largest)
-        particles = self.particles[self._resample(self.weights, count, self.rng)]
+        indices = self._resample(self.weights, count, self.rng)
+        weights = None
+        if cfg.keep_modes > 0:
+            indices, weights = self._keep_modes(indices)
+        count = len(indices)
+        particles = self.particles[indices]
         injected = self.rng.binomial(count, self.injection_probability)
         if injected:
-            particles[self.rng.choice(count, injected, replace=False)] = self.random_poses(injected)
+            replaced = self.rng.choice(count, injected, replace=False)
+            particles[replaced] = self.random_poses(injected)
+            if weights is not None:  # a random particle weighs as much as an average one
+                weights[replaced] = 1.0 / count
+                weights /= weights.sum()
             self.injected += injected
             self.log_w_slow = self.log_w_fast = None
         self.particles = particles
-        self.weights = np.full(count, 1.0 / count)
+        self.weights = np.full(count, 1.0 / count) if weights is None else weights
         self.resamples += 1
+
+    def _keep_modes(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Top up light clusters that a resampling draw ``indices`` (M,) left nearly empty.
+
+        Of the ``keep_modes`` heaviest clusters (:func:`cluster_labels`) within
+        ``mode_log_floor`` of the heaviest in log weight, each gets at least ``mode_particles``
+        particles, drawn from its own members; every cluster's particles then share its weight
+        equally, so the cloud still represents the same distribution (importance weights) while a
+        hypothesis the recent scans disfavour survives until later scans decide (clustered
+        particle filtering, Milstein et al. 2002). Returns the indices and their normalized
+        weights, or the indices and None (uniform) when nothing was added.
+        """
+        cfg = self.config
+        labels = cluster_labels(self.particles, cfg.cluster_xy, cfg.cluster_theta)
+        mass = np.bincount(labels, weights=self.weights)
+        heaviest = np.argsort(mass)[::-1][: cfg.keep_modes]
+        with np.errstate(divide="ignore"):
+            heaviest = heaviest[np.log(mass[heaviest]) >= np.log(mass[heaviest[0]]) - cfg.mode_log_floor]
+        drawn = np.bincount(labels[indices], minlength=len(mass))
+        extra = []
+        for cluster in heaviest:
+            missing = cfg.mode_particles - drawn[cluster]
+            if missing > 0:
+                members = np.flatnonzero(labels == cluster)
+                extra.append(members[self._resample(self.weights[members] / mass[cluster], missing, self.rng)])
+        if not extra:
+            return indices, None
+        indices = np.concatenate([indices, *extra])
+        owner = labels[indices]
+        weights = mass[owner] / np.bincount(owner, minlength=len(mass))[owner]
+        return indices, weights / weights.sum()
 
     def estimate(self) -> Estimate:
         """The pose estimate (configured ``estimator``) and its covariance."""
