@@ -256,7 +256,7 @@ def test_global_initialization_keeps_clear_of_walls(rooms):
 
 def recovering_filter(rooms, **changes):
     config = FilterConfig(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0, laser_offset=(0.0, 0.0, 0.0),
-                          recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, keep_modes=0, **changes)
+                          recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, keep_modes=0, sigma_hit=3.0, **changes)
     return ParticleFilter(rooms, config)
 
 
@@ -322,7 +322,7 @@ def light_mode(pf: ParticleFilter) -> np.ndarray:
     return pf.particles[:, 0] > 3.0
 
 
-@pytest.mark.parametrize("log_weight", [-5.0, -20.0, -45.0])
+@pytest.mark.parametrize("log_weight", [-5.0, -20.0, -90.0])
 def test_resampling_keeps_a_light_mode_with_its_weight(rooms, log_weight):
     pf = two_modes(rooms, log_weight)
     pf.resample()
@@ -338,7 +338,7 @@ def test_resampling_keeps_a_light_mode_with_its_weight(rooms, log_weight):
 
 @pytest.mark.parametrize(
     "changes, log_weight",
-    [({"keep_modes": 0}, -20.0), ({"keep_modes": 1}, -20.0), ({}, -60.0)],  # off / only the heaviest / under the floor
+    [({"keep_modes": 0}, -20.0), ({"keep_modes": 1}, -20.0), ({}, -120.0)],  # off / only the heaviest / under the floor
 )
 def test_resampling_lets_a_light_mode_go(rooms, changes, log_weight):
     pf = two_modes(rooms, log_weight, **changes)

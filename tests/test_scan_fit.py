@@ -52,3 +52,16 @@ def test_search_grid() -> None:
     grid = search_grid(0.02, 0.1, np.deg2rad(0.5), np.deg2rad(2.0))
     assert grid.shape == (11 * 11 * 9, 3)
     assert np.any(np.all(grid == 0, axis=1))
+
+
+def test_best_agreement_is_what_the_map_allows() -> None:
+    map = room_map()
+    ranges = _scans(map, POSES)
+    fit = ScanFit(map, CMU_LASER.max_range, CMU_LASER.offset)
+    grid = search_grid(0.02, 0.1, np.deg2rad(0.5), np.deg2rad(2.0))
+    off = compose(POSES, np.array([0.08, 0.06, np.deg2rad(1.5)]))  # estimates off the truth, inside the grid
+    for estimate, scan, truth in zip(off, ranges, POSES):
+        assert fit.agreement(estimate, scan, CMU_LASER.angles()) < 0.99
+        assert fit.best_agreement(estimate, scan, CMU_LASER.angles(), grid) == fit.agreement(truth, scan, CMU_LASER.angles()) == 1.0
+    # Readings all 30 cm long (walls drawn thick): no pose near the truth brings 70% within 20 cm.
+    assert max(fit.best_agreement(p, r + 0.3, CMU_LASER.angles(), grid) for p, r in zip(POSES, ranges)) < 0.7

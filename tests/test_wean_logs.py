@@ -1,14 +1,11 @@
 """The default configuration on the real Wean Hall logs, 3 seeds each (issue 5).
 
-What holds for every seed (0, 1, 2) of both logs: global localization converges, and after
-convergence the trajectory runs inside the map's free space and the scans fit the map as well as
-the map allows. On robotdata1 every seed also ends in the same place (within ``SAME_PLACE``); on
-robotdata2 that is an expected failure: seed 1 settles 6 m along the main corridor from seeds 0
-and 2 (corridor aliasing, notes/wean.md; 5 of 10 seeds agree). Issue 5's own fit rule (70% of the
-beams within 20 cm in 95% of the scans, a local search finding no better pose within 5 cm and 1
-degree) is kept as an expected failure: the Wean map draws walls ~20 cm thicker than the scans
-see them (median reading minus cast range), which caps the 20 cm share near 0.4 at the best
-pose (notes/run.md, notes/wean.md).
+What holds for every seed (0, 1, 2) of both logs: global localization converges, every seed of
+a log ends in the same place, and after convergence the trajectory runs inside the map's free
+space and the scans fit the map as well as the map allows. Issue 5's own fit rule (70% of the
+beams within 20 cm in 95% of the scans) is out of reach of any pose: the Wean map draws walls
+~20 cm thicker than the scans see them (the median reading minus cast range), which a test
+below shows instead (BENCHMARKS.md, "The Wean Hall logs").
 """
 
 from __future__ import annotations
@@ -20,20 +17,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from localizer.log_benchmark import MAX_OFFSET_DEG, MAX_OFFSET_M, MIN_AGREEMENT, MIN_SCAN_SHARE
+from localizer.log_benchmark import MIN_AGREEMENT, MIN_SCAN_SHARE
 from localizer.maps import load_map
 from localizer.replay import ReplayResult, replay_log
 from localizer.run_config import RunConfig
-from localizer.scan_fit import FitReport, ScanFit
+from localizer.scan_fit import FitReport, ScanFit, search_grid
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu-wean"
 LOGS = ["robotdata1.log.gz", "robotdata2.log.gz"]
 SEEDS = [0, 1, 2]
 SAME_PLACE = 0.5  # metres between the final poses of any two seeds
 # The map-capped fit: once the median residual (the walls' extra thickness) is taken off the
-# readings, the median scan has this share of its beams within 20 cm (0.6 in the majority place,
-# 0.33 in robotdata2's aliased one).
-MIN_CORRECTED_AGREEMENT = 0.3
+# readings, the median scan has 0.46-0.61 of its beams within 20 cm (10 seeds each log).
+MIN_CORRECTED_AGREEMENT = 0.4
 
 
 @lru_cache(maxsize=None)
@@ -57,10 +53,7 @@ def fit(log: str, seed: int) -> FitReport:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "log",
-    [LOGS[0], pytest.param(LOGS[1], marks=pytest.mark.xfail(reason="corridor aliasing: notes/wean.md", strict=False))],
-)
+@pytest.mark.parametrize("log", LOGS)
 def test_every_seed_converges_to_one_place(log: str) -> None:
     results = [replay(log, seed) for seed in SEEDS]
     assert all(result.converged for result in results)
@@ -81,12 +74,16 @@ def test_trajectory_runs_inside_free_space_and_fits(log: str, seed: int) -> None
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="Wean map walls ~20 cm thicker than the scans see: see notes/wean.md", strict=False)
 @pytest.mark.parametrize("log", LOGS)
-@pytest.mark.parametrize("seed", SEEDS)
-def test_issue_fit_rule(log: str, seed: int) -> None:
-    result = replay(log, seed)
-    assert result.converged
-    report = fit(log, seed)
-    assert report.share_of_scans(MIN_AGREEMENT) >= MIN_SCAN_SHARE
-    assert report.median_offset_xy < MAX_OFFSET_M and np.degrees(report.median_offset_theta) < MAX_OFFSET_DEG
+def test_the_map_caps_the_issue_fit_rule(log: str) -> None:
+    """Issue 5's 70% of beams within 20 cm is out of reach of any pose near the estimate, and
+    the map's thick walls are why: without the median residual most beams agree."""
+    result = replay(log, 0)
+    scans = np.arange(result.converged_scan, result.scans, 20)
+    scan_fit = ScanFit(wean(), result.max_range, result.laser_offset)
+    wide = search_grid(step_xy=0.05, reach_xy=0.3, step_theta=np.deg2rad(1.0), reach_theta=np.deg2rad(3.0))
+    best = [scan_fit.best_agreement(result.poses[i], result.ranges[i], result.angles, wide) for i in scans]
+    assert np.mean(np.asarray(best) >= MIN_AGREEMENT) < 1 - MIN_SCAN_SHARE  # not even 5% of scans could pass
+    report = fit(log, 0)
+    assert 0.1 < report.median_residual < 0.3  # readings ~20 cm longer than the map's walls
+    assert np.median(report.corrected_agreement) > np.median(report.agreement) + 0.1

@@ -43,7 +43,7 @@ class FilterConfig:
     # --- particles, ray casting, run-time
     particles: int = _param(5000, "number of particles N (the fewest KLD-sampling keeps)")
     initial_particles_factor: float = _param(
-        10.0, "a global initialization draws this many times particles, also KLD-sampling's cap (1 = fixed count)"
+        40.0, "a global initialization draws this many times particles, also KLD-sampling's cap (1 = fixed count)"
     )
     kld_epsilon: float = _param(0.05, "KLD-sampling: bound on the K-L distance to the true posterior")
     kld_z: float = _param(2.33, "KLD-sampling: upper standard normal quantile of the bound (2.33 = 99%)")
@@ -66,7 +66,7 @@ class FilterConfig:
     motion_k_rot: float = _param(0.1, "gaussian model: heading std per radian turned, rad/rad")
     # --- sensor model (Probabilistic Robotics 6.3)
     table_width: int = _param(410, "beam model table size W (cells 0..W-1, z_max = W-1; 410 x 0.2 m covers 81.83 m)")
-    sigma_hit: float = _param(3.0, "std of the hit Gaussian, table cells (3 = 0.6 m at 0.2 m per cell)")
+    sigma_hit: float = _param(5.0, "std of the hit Gaussian, table cells (5 = 1 m at 0.2 m per cell)")
     alpha_hit: float = _param(0.74, "mixture weight of hits")
     alpha_short: float = _param(0.07, "mixture weight of short readings")
     alpha_max: float = _param(0.07, "mixture weight of max-range readings")
@@ -82,9 +82,9 @@ class FilterConfig:
     # --- resampling (Probabilistic Robotics 4.3.4)
     resampler: str = _param("systematic", f"resampling scheme, one of {list(RESAMPLERS)}")
     resample_threshold: float = _param(0.5, "resample when ESS < threshold * N (1.0 = always)")
-    keep_modes: int = _param(8, "resampling keeps this many of the heaviest clusters alive, however light (0 = off)")
+    keep_modes: int = _param(16, "resampling keeps this many of the heaviest clusters alive, however light (0 = off)")
     mode_particles: int = _param(100, "... with at least this many particles each (weighted by the cluster's share)")
-    mode_log_floor: float = _param(50.0, "... while a cluster's log weight is within this of the heaviest's")
+    mode_log_floor: float = _param(100.0, "... while a cluster's log weight is within this of the heaviest's")
     # --- initialization, estimate, update gates
     init_sigma_xy: float = _param(0.5, "std of x and y around an initial pose, metres")
     init_sigma_theta: float = _param(0.4, "std of the heading around an initial pose, radians")

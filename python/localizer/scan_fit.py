@@ -168,6 +168,13 @@ class ScanFit:
         residuals, hit = self._residuals(np.asarray(pose, dtype=float)[None, :], np.asarray(ranges, float), np.asarray(angles, float))
         return float(np.mean(np.abs(residuals[0]) <= self.tolerance)) if hit.any() else 0.0
 
+    def best_agreement(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray, grid: np.ndarray) -> float:
+        """The highest :meth:`agreement` of any pose ``pose (+) offset`` for the offsets ``grid`` (G, 3):
+        what the map allows a scan near ``pose``, whatever the estimate."""
+        candidates = compose(np.asarray(pose, dtype=float)[None, :], grid)
+        residuals, hit = self._residuals(candidates, np.asarray(ranges, float), np.asarray(angles, float))
+        return float(np.max(np.mean(np.abs(residuals) <= self.tolerance, axis=1))) if hit.any() else 0.0
+
     def best_nearby(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray,
                     grid: np.ndarray) -> np.ndarray:
         """Offset (3,) from ``grid`` (G, 3) whose pose fits the scan best (truncated squared error).
