@@ -81,13 +81,22 @@ struct has_steps : std::false_type {};
 template <class M>
 struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
 
-/// A stepped method whose fans of beams read adjacent memory, so that they have no cache miss
-/// to overlap, says `static constexpr bool kFanLanes = false;` and walks fans one ray at a time.
+/// Methods whose beams from one start point share work declare `Fan`,
+///   Fan fan(double x, double y) const;  // a start point in the closed grid rectangle
+///   void cast_fan(const Fan& f, const double* theta, std::size_t k, double* hit) const;
+/// with hit[j] = cast({x, y, ., ., theta[j]}, max_cells()) for finite theta[j]. The batch
+/// prepares each pose's Fan while the previous pose's beams are cast, so `fan` may prefetch what
+/// the beams will read.
 template <class M, class = void>
-struct fan_lanes : has_steps<M> {};
+struct has_fan : std::false_type {};
 template <class M>
-struct fan_lanes<M, std::void_t<decltype(M::kFanLanes)>>
-    : std::bool_constant<M::kFanLanes && has_steps<M>::value> {};
+struct has_fan<M, std::void_t<typename M::Fan>> : std::true_type {};
+
+/// Range in metres of a hit `hit` cells beyond `t0`, capped at the maximum range.
+template <class M>
+double metres(const M& m, double t0, double hit) {
+  return std::min(m.max_cells(), t0 + hit) * m.grid().resolution();
+}
 
 /// Rays walked side by side by a stepped method; four measured best on ray marching.
 constexpr int kLanes = 4;
@@ -99,16 +108,13 @@ constexpr int kLanes = 4;
 /// same as a lone cast's.
 template <bool Lanes, class M, class QueryAt, class Sink>
 void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
-  const double max_cells = m.max_cells(), res = m.grid().resolution();
   // Reports a query that needs no walking; true if it did.
   const auto settle = [&](std::size_t i, const GridQuery& q) {
     if (q.kind == GridQuery::kCast) return false;
-    sink(i, q.kind == GridQuery::kMiss ? max_cells * res : kNaN);
+    sink(i, q.kind == GridQuery::kMiss ? m.max_cells() * m.grid().resolution() : kNaN);
     return true;
   };
-  const auto finish = [&](std::size_t i, double t0, double hit) {
-    sink(i, std::min(max_cells, t0 + hit) * res);
-  };
+  const auto finish = [&](std::size_t i, double t0, double hit) { sink(i, metres(m, t0, hit)); };
   if constexpr (!Lanes) {
     for (std::size_t i = 0; i < n; ++i) {
       const GridQuery q = query_at(i);
@@ -179,6 +185,41 @@ struct BeamFan {
   std::vector<double> angle, c, s;
 };
 
+/// A pose in the grid frame (start point in cells, heading), or not valid if not finite.
+struct GridPose {
+  bool valid;
+  double x, y, a;
+};
+
+inline GridPose grid_pose(const OccupancyGrid& g, const Pose2& q) {
+  if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.theta))
+    return {false, 0.0, 0.0, 0.0};
+  const Eigen::Vector2d p = g.world_to_grid({q.x, q.y});
+  return {true, p.x(), p.y(), g.world_to_grid_angle(q.theta)};
+}
+
+/// The beams of one pose's fan as queries: beam_(j) is the ray at heading pose + angle[j].
+template <class M>
+class PoseBeams {
+ public:
+  PoseBeams(const M& m, const BeamFan& fan, const GridPose& pose)
+      : m_(&m), fan_(&fan), pose_(pose),
+        ca_(pose.valid ? std::cos(pose.a) : 0.0), sa_(pose.valid ? std::sin(pose.a) : 0.0) {}
+
+  GridQuery operator()(std::size_t j) const {
+    const BeamFan& f = *fan_;
+    if (!pose_.valid || !std::isfinite(f.angle[j])) return {GridQuery::kInvalid, {}, 0.0, 0.0};
+    const double dx = ca_ * f.c[j] - sa_ * f.s[j], dy = sa_ * f.c[j] + ca_ * f.s[j];
+    return grid_query(*m_, pose_.x, pose_.y, dx, dy, pose_.a + f.angle[j]);
+  }
+
+ private:
+  const M* m_;  // pointers, so that FanQueries can move on to the next pose by assignment
+  const BeamFan* fan_;
+  GridPose pose_;
+  double ca_, sa_;
+};
+
 /// The queries of the fans of beams from poses[0], poses[1], ...: query k is beam k % K of pose
 /// k / K. They must be asked for in order, k = 0, 1, 2, ...: each pose is converted to the grid
 /// once, and no query pays for a division.
@@ -186,39 +227,83 @@ template <class M>
 class FanQueries {
  public:
   FanQueries(const M& m, const BeamFan& fan, const Pose2* poses)
-      : m_(m), fan_(fan), poses_(poses), beam_(fan.size()) {}
+      : m_(m), fan_(fan), poses_(poses), beams_(m, fan, {false, 0.0, 0.0, 0.0}), beam_(fan.size()) {}
 
   GridQuery operator()(std::size_t /*k*/) {
     if (beam_ == fan_.size()) {
       beam_ = 0;
-      load(pose_ + 1);
+      beams_ = PoseBeams<M>(m_, fan_, grid_pose(m_.grid(), poses_[++pose_]));
     }
-    const std::size_t j = beam_++;
-    if (!valid_ || !std::isfinite(fan_.angle[j])) return {GridQuery::kInvalid, {}, 0.0, 0.0};
-    const double dx = ca_ * fan_.c[j] - sa_ * fan_.s[j], dy = sa_ * fan_.c[j] + ca_ * fan_.s[j];
-    return grid_query(m_, p_.x(), p_.y(), dx, dy, a_ + fan_.angle[j]);
+    return beams_(beam_++);
   }
 
  private:
-  void load(std::size_t i) {
-    pose_ = i;
-    const Pose2& q = poses_[i];
-    valid_ = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta);
-    if (!valid_) return;
-    p_ = m_.grid().world_to_grid({q.x, q.y});
-    a_ = m_.grid().world_to_grid_angle(q.theta);
-    ca_ = std::cos(a_);
-    sa_ = std::sin(a_);
+  const M& m_;
+  const BeamFan& fan_;
+  const Pose2* poses_;
+  PoseBeams<M> beams_;
+  std::size_t beam_;                    // next beam of the current pose
+  std::size_t pose_ = std::size_t(-1);  // the current pose (none yet)
+};
+
+/// Casts the fans of beams from poses[0 .. n) and calls sink(i * K + j, range_metres) for beam j
+/// of pose i, in that order. A method with a fan path (has_fan) casts each pose's beams from
+/// inside the grid together: the pose is converted, located and tested once, and each beam
+/// costs only its heading bin and lookup; poses outside the grid take the general queries.
+template <class M>
+class FanCaster {
+ public:
+  FanCaster(const M& m, const BeamFan& fan) : m_(m), fan_(fan) {
+    if constexpr (has_fan<M>::value) {
+      theta_.resize(fan.size());
+      heading_.resize(fan.size());
+      hit_.resize(fan.size());
+    }
+  }
+
+  template <class Sink>
+  void operator()(const Pose2* poses, std::size_t n, Sink&& sink) {
+    const std::size_t k = fan_.size();
+    if constexpr (!has_fan<M>::value) {
+      cast_stream<has_steps<M>::value>(m_, n * k, FanQueries<M>(m_, fan_, poses), sink);
+    } else {
+      if (n == 0) return;
+      Start next = start(poses[0]);
+      for (std::size_t i = 0; i < n; ++i) {
+        const Start cur = next;
+        if (i + 1 < n) next = start(poses[i + 1]);  // its fan's loads overlap this pose's beams
+        const auto pose_sink = [&](std::size_t j, double r) { sink(i * k + j, r); };
+        if (!cur.inside) {
+          cast_stream<false>(m_, k, PoseBeams<M>(m_, fan_, cur.pose), pose_sink);
+          continue;
+        }
+        for (std::size_t j = 0; j < k; ++j) {
+          theta_[j] = cur.pose.a + fan_.angle[j];
+          heading_[j] = std::isfinite(theta_[j]) ? theta_[j] : 0.0;  // methods need finite ones
+        }
+        m_.cast_fan(cur.fan, heading_.data(), k, hit_.data());
+        for (std::size_t j = 0; j < k; ++j)
+          pose_sink(j, std::isfinite(theta_[j]) ? metres(m_, 0.0, hit_[j]) : kNaN);
+      }
+    }
+  }
+
+ private:
+  struct Start {
+    GridPose pose;
+    bool inside;  ///< valid, and its start point is in the grid: the fan path
+    typename M::Fan fan;
+  };
+  Start start(const Pose2& q) const {
+    Start s{grid_pose(m_.grid(), q), false, {}};
+    s.inside = s.pose.valid && m_.grid().contains(s.pose.x, s.pose.y);
+    if (s.inside) s.fan = m_.fan(s.pose.x, s.pose.y);
+    return s;
   }
 
   const M& m_;
   const BeamFan& fan_;
-  const Pose2* poses_;
-  std::size_t beam_;                    // next beam of the current pose
-  std::size_t pose_ = std::size_t(-1);  // the current pose (none yet)
-  bool valid_ = false;
-  Eigen::Vector2d p_;
-  double a_ = 0.0, ca_ = 0.0, sa_ = 0.0;
+  std::vector<double> theta_, heading_, hit_;
 };
 
 inline Pose2 pose_at(const double* poses, std::size_t i) {
@@ -248,8 +333,7 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> chunk(e - b);
     for (std::size_t i = b; i < e; ++i) chunk[i - b] = pose_at(poses, i);
-    cast_stream<fan_lanes<M>::value>(m, (e - b) * k, FanQueries<M>(m, fan, chunk.data()),
-                [&](std::size_t q, double r) { out[b * k + q] = T(r); });
+    FanCaster<M>(m, fan)(chunk.data(), e - b, [&](std::size_t q, double r) { out[b * k + q] = T(r); });
   });
 }
 
@@ -291,6 +375,7 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> sensors(kBlock);
     std::vector<double> ranges(kBlock * beams);
+    FanCaster<M> cast(m, fan);
     for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
       const std::size_t count = std::min(kBlock, e - b0);
       for (std::size_t i = 0; i < count; ++i) {
@@ -298,8 +383,7 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
         const double c = std::cos(p.theta), s = std::sin(p.theta);
         sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
       }
-      cast_stream<fan_lanes<M>::value>(m, count * beams, FanQueries<M>(m, fan, sensors.data()),
-                  [&](std::size_t q, double r) { ranges[q] = r; });
+      cast(sensors.data(), count, [&](std::size_t q, double r) { ranges[q] = r; });
       for (std::size_t i = 0; i < count; ++i) {
         const Pose2& q = sensors[i];
         double acc = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;

@@ -65,23 +65,20 @@ class CDDT : public Method {
     bool reverse, inside;
   };
 
-  State begin(const Ray& ray, double /*limit*/) const {
+  /// A start point, with the occupancy of its cell.
+  struct Fan {
+    double x, y;
+    bool inside;  ///< in an occupied cell: every range is 0
+  };
+  Fan fan(double x, double y) const {
     const OccupancyGrid& g = grid();
-    const int c = std::clamp(int(std::floor(ray.x)), 0, g.width() - 1);
-    const int r = std::clamp(int(std::floor(ray.y)), 0, g.height() - 1);
-    const int k = bins_.nearest(ray.theta);
-    const int directions = int(dirs_.size());
-    const bool reverse = k >= directions;
-    const Direction& d = dirs_[std::size_t(reverse ? k - directions : k)];
-    const int j = int((ray.y * d.cos - ray.x * d.sin - d.lateral_min) * kLinesPerCell);
-    const std::uint32_t line = d.first_line + std::uint32_t(std::clamp(j, 0, d.lines - 1));
-    __builtin_prefetch(line_start_.data() + line);
-    const double s = ray.x * d.cos + ray.y * d.sin;
-    const double u = (s - d.s_lo) * scale_;  // s in coordinate units
-    // Forward, the hit is the first coordinate >= u; backward, the last <= u: both follow
-    // from the count of coordinates below an integer bound.
-    const int bound = int(std::clamp(reverse ? std::floor(u) + 1 : std::ceil(u), 0.0, 65536.0));
-    return {nullptr, line, 0, s, d.s_lo, bound, reverse, occupied_.occupied(r, c)};
+    const int c = std::clamp(int(std::floor(x)), 0, g.width() - 1);
+    const int r = std::clamp(int(std::floor(y)), 0, g.height() - 1);
+    return {x, y, occupied_.occupied(r, c)};
+  }
+
+  State begin(const Ray& ray, double /*limit*/) const {
+    return start(fan(ray.x, ray.y), bins_.nearest(ray.theta));
   }
 
   bool step(State& st, double& hit) const {
@@ -97,6 +94,11 @@ class CDDT : public Method {
 
   double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
+  /// The fan path (batch.hpp, has_fan): the beams a chunk at a time, each step for the whole
+  /// chunk before the next, so that their cache misses overlap; a beam in the same heading bin
+  /// as the one before it has its answer.
+  void cast_fan(const Fan& f, const double* theta, std::size_t k, double* hit) const;
+
  private:
   /// One stored direction: heading (cos, sin), the lateral coordinate y cos - x sin of the grid's
   /// lowest corner, the origin s_lo of its coordinates along the heading, and its lines
@@ -106,6 +108,22 @@ class CDDT : public Method {
     std::uint32_t first_line;
     int lines;
   };
+
+  /// begin's query from start point f at heading bin k.
+  State start(const Fan& f, int k) const {
+    const int directions = int(dirs_.size());
+    const bool reverse = k >= directions;
+    const Direction& d = dirs_[std::size_t(reverse ? k - directions : k)];
+    const int j = int((f.y * d.cos - f.x * d.sin - d.lateral_min) * kLinesPerCell);
+    const std::uint32_t line = d.first_line + std::uint32_t(std::clamp(j, 0, d.lines - 1));
+    __builtin_prefetch(line_start_.data() + line);
+    const double s = f.x * d.cos + f.y * d.sin;
+    const double u = (s - d.s_lo) * scale_;  // s in coordinate units
+    // Forward, the hit is the first coordinate >= u; backward, the last <= u: both follow
+    // from the count of coordinates below an integer bound.
+    const int bound = int(std::clamp(reverse ? std::floor(u) + 1 : std::ceil(u), 0.0, 65536.0));
+    return {nullptr, line, 0, s, d.s_lo, bound, reverse, f.inside};
+  }
 
   CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins, bool pruned,
        std::vector<std::uint32_t> line_start, std::vector<Coord> coords);

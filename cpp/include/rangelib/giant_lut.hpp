@@ -24,7 +24,6 @@ namespace rangelib {
 class GiantLUT : public Method {
  public:
   static constexpr bool kUsesDirection = false;  ///< start and heading suffice (batch.hpp)
-  static constexpr bool kFanLanes = false;  ///< a fan reads one cell's adjacent bins
   static constexpr std::uint16_t kBeyond = 0xffff;
   static constexpr std::size_t kDefaultMaxBytes = std::size_t(4) << 30;
 
@@ -47,6 +46,12 @@ class GiantLUT : public Method {
     return table_.size() * sizeof(std::uint16_t) + heading_.size() * sizeof(Heading);
   }
 
+  /// A start point: its cell's entries (a fan reads adjacent bins of one cell).
+  struct Fan {
+    const std::uint16_t* bins;  ///< the cell's entries, one per heading bin
+    double ox, oy;              ///< the start point's offset from the cell's centre
+  };
+
   /// A query in one step after begin, which prefetches the table entry, so that the batch
   /// interleaves rays (batch.hpp, has_steps) and their cache misses overlap.
   struct State {
@@ -55,29 +60,51 @@ class GiantLUT : public Method {
   };
 
   State begin(const Ray& ray, double /*limit*/) const {
-    const OccupancyGrid& g = grid();
-    const int c = std::clamp(int(std::floor(ray.x)), 0, g.width() - 1);
-    const int r = std::clamp(int(std::floor(ray.y)), 0, g.height() - 1);
+    const Fan f = cell(ray.x, ray.y);
     const int k = bins_.nearest(ray.theta);
-    const std::uint16_t* entry = table_.data() + (std::size_t(r) * g.width() + c) * bins_.count() + k;
-    __builtin_prefetch(entry);
-    const Heading& h = heading_[k];
-    return {entry, (ray.x - c - 0.5) * h.cos + (ray.y - r - 0.5) * h.sin};
+    __builtin_prefetch(f.bins + k);
+    return {f.bins + k, ahead(f, k)};
   }
 
   bool step(State& st, double& hit) const {
-    const std::uint16_t v = *st.entry;
-    // Selects, not branches, on the loaded value (see CDDT::finish).
-    hit = v == 0 ? 0.0 : v == kBeyond ? kNoHit : std::max(0.0, v * inv_scale_ - st.ahead);
+    hit = decode(*st.entry, st.ahead);
     return true;
   }
 
+  /// The fan path (batch.hpp, has_fan). Prefetches the cell's entries, which the beams read.
+  Fan fan(double x, double y) const {
+    const Fan f = cell(x, y);
+    for (int k = 0; k < bins_.count(); k += kPerLine) __builtin_prefetch(f.bins + k);
+    __builtin_prefetch(f.bins + bins_.count() - 1);
+    return f;
+  }
+  void cast_fan(const Fan& f, const double* theta, std::size_t k, double* hit) const {
+    for (std::size_t j = 0; j < k; ++j) {
+      const int b = bins_.nearest(theta[j]);
+      hit[j] = decode(f.bins[b], ahead(f, b));
+    }
+  }
   double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
  private:
   struct Heading {
     double cos, sin;
   };
+  static constexpr int kPerLine = 64 / sizeof(std::uint16_t);  ///< entries per cache line
+
+  Fan cell(double x, double y) const {
+    const OccupancyGrid& g = grid();
+    const int c = std::clamp(int(std::floor(x)), 0, g.width() - 1);
+    const int r = std::clamp(int(std::floor(y)), 0, g.height() - 1);
+    return {table_.data() + (std::size_t(r) * g.width() + c) * bins_.count(), x - c - 0.5, y - r - 0.5};
+  }
+  /// The offset of the start point from its cell's centre along bin k's heading.
+  double ahead(const Fan& f, int k) const { return f.ox * heading_[k].cos + f.oy * heading_[k].sin; }
+  /// The range in cells from an entry (selects, not branches, on the loaded value: see
+  /// CDDT::finish).
+  double decode(std::uint16_t v, double ahead) const {
+    return v == 0 ? 0.0 : v == kBeyond ? kNoHit : std::max(0.0, v * inv_scale_ - ahead);
+  }
 
   GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
            std::size_t max_bytes, bool build);
