@@ -337,6 +337,14 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
   });
 }
 
+/// std::round(x) for x >= 0 or NaN, inline and branch-free (the library call was a tenth of the
+/// sensor model, and a branch on the fraction is mispredicted half the time).
+inline double round_nonnegative(double x) {
+  const double t = std::trunc(x);
+  const double up = x - t >= 0.5 ? 1.0 : 0.0;  // x - t is exact
+  return t + up;
+}
+
 /// Parameters of the fused sensor-model evaluation.
 struct SensorModelParams {
   double metres_per_cell;  ///< metres per table cell (ranges are divided by it and rounded)
@@ -374,25 +382,34 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
   constexpr std::size_t kBlock = 64;  // poses per block: a small ranges buffer, still many lanes
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> sensors(kBlock);
-    std::vector<double> ranges(kBlock * beams);
+    std::vector<double> ranges(kBlock * beams), acc(kBlock);
     FanCaster<M> cast(m, fan);
     for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
       const std::size_t count = std::min(kBlock, e - b0);
       for (std::size_t i = 0; i < count; ++i) {
         const Pose2 p = pose_at(poses, b0 + i);
-        const double c = std::cos(p.theta), s = std::sin(p.theta);
-        sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
+        if (o.x == 0.0 && o.y == 0.0) {  // no sine and cosine (a NaN heading stays invalid)
+          sensors[i] = {p.x, p.y, p.theta + o.theta};
+        } else {
+          const double c = std::cos(p.theta), s = std::sin(p.theta);
+          sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
+        }
+        const Pose2& q = sensors[i];
+        acc[i] = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
       }
       cast(sensors.data(), count, [&](std::size_t q, double r) { ranges[q] = r; });
-      for (std::size_t i = 0; i < count; ++i) {
-        const Pose2& q = sensors[i];
-        double acc = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
-        for (std::size_t j = 0; j < beams; ++j) {
+      // Beam by beam across the block: the poses' sums are independent chains of additions
+      // (each still in beam order), which the processor overlaps.
+      for (std::size_t j = 0; j < beams; ++j) {
+        const double* row = rows.data() + j * t;
+        for (std::size_t i = 0; i < count; ++i) {
           // A NaN range stays NaN through min and round and fails the comparison.
-          const double d = std::min(std::round(ranges[i * beams + j] * inv), top);
-          acc += d >= 0.0 ? rows[j * t + std::size_t(d)] : kNaN;
+          const double d = std::min(round_nonnegative(ranges[i * beams + j] * inv), top);
+          acc[i] += d >= 0.0 ? row[std::ptrdiff_t(d)] : kNaN;
         }
-        const double ll = params.squash * acc;
+      }
+      for (std::size_t i = 0; i < count; ++i) {
+        const double ll = params.squash * acc[i];
         out[b0 + i] = params.log ? ll : std::exp(ll);
       }
     }
