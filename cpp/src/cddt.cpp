@@ -261,31 +261,6 @@ void CDDT::prune(const std::vector<std::uint8_t>& free) {
   set_top_step();
 }
 
-void CDDT::cast_fan(const Fan& f, const double* theta, std::size_t k, double* hit) const {
-  if (f.inside) {
-    std::fill(hit, hit + k, 0.0);
-    return;
-  }
-  constexpr std::size_t kChunk = 32;  // beams whose loads are in flight together
-  State state[kChunk];
-  std::size_t answer[kChunk];  // beam b + i takes the answer of state[answer[i]]
-  for (std::size_t b = 0; b < k; b += kChunk) {
-    const std::size_t n = std::min(kChunk, k - b);
-    std::size_t queries = 0;
-    int last = -1;
-    for (std::size_t i = 0; i < n; ++i) {
-      const int bin = bins_.nearest(theta[b + i]);
-      if (bin != last) state[queries++] = start(f, bin);
-      last = bin;
-      answer[i] = queries - 1;
-    }
-    double range[kChunk];
-    for (std::size_t q = 0; q < queries; ++q) step(state[q], range[q]);  // reads the line table
-    for (std::size_t q = 0; q < queries; ++q) step(state[q], range[q]);  // searches the line
-    for (std::size_t i = 0; i < n; ++i) hit[b + i] = range[answer[i]];
-  }
-}
-
 std::size_t CDDT::memory_bytes() const {
   return coords_.size() * sizeof(Coord) + line_start_.size() * sizeof(std::uint32_t) +
          dirs_.size() * sizeof(Direction) + occupied_.memory_bytes();

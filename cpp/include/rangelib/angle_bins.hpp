@@ -21,10 +21,11 @@ class AngleBins {
   int count() const { return count_; }
   /// Centre heading of bin k, radians in [0, 2 pi).
   double angle(int k) const { return k / per_radian_; }
-  /// The bin whose centre is nearest to heading `theta` (radians, any finite value).
+  /// The bin whose centre is nearest to heading `theta` (radians, any finite value; 0 for others).
   int nearest(double theta) const {
     const double q = std::floor(theta * per_radian_ + 0.5);
-    if (!(std::abs(q) < 1e15)) return wrap(std::fmod(q, double(count_)));
+    if (!(std::abs(q) < 1e15))  // far turns; a non-finite heading still gets a bin
+      return std::isfinite(q) ? wrap(std::fmod(q, double(count_))) : 0;
     return wrap(q - count_ * std::floor(q * inv_count_));  // within a turn of [0, count)
   }
 

@@ -83,19 +83,27 @@ struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
 
 /// Methods whose beams from one start point share work declare `Fan`,
 ///   Fan fan(double x, double y) const;  // a start point in the closed grid rectangle
-///   void cast_fan(const Fan& f, const double* theta, std::size_t k, double* hit) const;
-/// with hit[j] = cast({x, y, ., ., theta[j]}, max_cells()) for finite theta[j]. The batch
-/// prepares each pose's Fan while the previous pose's beams are cast, so `fan` may prefetch what
-/// the beams will read.
+///   template <class Hit>
+///   void cast_fan(const Fan& f, double a, const double* angle, std::size_t k, Hit&& hit) const;
+/// which calls hit(j, cast({x, y, ., ., a + angle[j]}, max_cells())) for j = 0, 1, ..., k - 1
+/// (any value when a + angle[j] is not finite: the batch answers NaN). The batch prepares each
+/// pose's Fan while the previous pose's beams are cast, so `fan` may prefetch what they read.
 template <class M, class = void>
 struct has_fan : std::false_type {};
 template <class M>
 struct has_fan<M, std::void_t<typename M::Fan>> : std::true_type {};
 
-/// Range in metres of a hit `hit` cells beyond `t0`, capped at the maximum range.
+/// Range in metres of a hit `hit` cells beyond `t0`, capped at the maximum range (held by value,
+/// so that a loop storing ranges keeps them in registers).
+struct Metres {
+  double max_cells, resolution;
+  double operator()(double t0, double hit) const {
+    return std::min(max_cells, t0 + hit) * resolution;
+  }
+};
 template <class M>
-double metres(const M& m, double t0, double hit) {
-  return std::min(m.max_cells(), t0 + hit) * m.grid().resolution();
+Metres metres_of(const M& m) {
+  return {m.max_cells(), m.grid().resolution()};
 }
 
 /// Rays walked side by side by a stepped method; four measured best on ray marching.
@@ -114,7 +122,8 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
     sink(i, q.kind == GridQuery::kMiss ? m.max_cells() * m.grid().resolution() : kNaN);
     return true;
   };
-  const auto finish = [&](std::size_t i, double t0, double hit) { sink(i, metres(m, t0, hit)); };
+  const Metres metres = metres_of(m);
+  const auto finish = [&](std::size_t i, double t0, double hit) { sink(i, metres(t0, hit)); };
   if constexpr (!Lanes) {
     for (std::size_t i = 0; i < n; ++i) {
       const GridQuery q = query_at(i);
@@ -250,61 +259,42 @@ class FanQueries {
 /// of pose i, in that order. A method with a fan path (has_fan) casts each pose's beams from
 /// inside the grid together: the pose is converted, located and tested once, and each beam
 /// costs only its heading bin and lookup; poses outside the grid take the general queries.
-template <class M>
-class FanCaster {
- public:
-  FanCaster(const M& m, const BeamFan& fan) : m_(m), fan_(fan) {
-    if constexpr (has_fan<M>::value) {
-      theta_.resize(fan.size());
-      heading_.resize(fan.size());
-      hit_.resize(fan.size());
-    }
-  }
-
-  template <class Sink>
-  void operator()(const Pose2* poses, std::size_t n, Sink&& sink) {
-    const std::size_t k = fan_.size();
-    if constexpr (!has_fan<M>::value) {
-      cast_stream<has_steps<M>::value>(m_, n * k, FanQueries<M>(m_, fan_, poses), sink);
-    } else {
-      if (n == 0) return;
-      Start next = start(poses[0]);
-      for (std::size_t i = 0; i < n; ++i) {
-        const Start cur = next;
-        if (i + 1 < n) next = start(poses[i + 1]);  // its fan's loads overlap this pose's beams
-        const auto pose_sink = [&](std::size_t j, double r) { sink(i * k + j, r); };
-        if (!cur.inside) {
-          cast_stream<false>(m_, k, PoseBeams<M>(m_, fan_, cur.pose), pose_sink);
-          continue;
-        }
-        for (std::size_t j = 0; j < k; ++j) {
-          theta_[j] = cur.pose.a + fan_.angle[j];
-          heading_[j] = std::isfinite(theta_[j]) ? theta_[j] : 0.0;  // methods need finite ones
-        }
-        m_.cast_fan(cur.fan, heading_.data(), k, hit_.data());
-        for (std::size_t j = 0; j < k; ++j)
-          pose_sink(j, std::isfinite(theta_[j]) ? metres(m_, 0.0, hit_[j]) : kNaN);
+template <class M, class Sink>
+void cast_fans(const M& m, const BeamFan& fan, const Pose2* poses, std::size_t n, Sink&& sink) {
+  const std::size_t k = fan.size();
+  if constexpr (!has_fan<M>::value) {
+    cast_stream<has_steps<M>::value>(m, n * k, FanQueries<M>(m, fan, poses), sink);
+  } else {
+    struct Start {
+      GridPose pose;
+      bool inside;  // valid, and its start point is in the grid: the fan path
+      typename M::Fan fan;
+    };
+    const auto start = [&](const Pose2& q) {
+      Start s{grid_pose(m.grid(), q), false, {}};
+      s.inside = s.pose.valid && m.grid().contains(s.pose.x, s.pose.y);
+      if (s.inside) s.fan = m.fan(s.pose.x, s.pose.y);
+      return s;
+    };
+    if (n == 0) return;
+    const Metres metres = metres_of(m);
+    Start next = start(poses[0]);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Start cur = next;
+      if (i + 1 < n) next = start(poses[i + 1]);  // its fan's loads overlap this pose's beams
+      const auto pose_sink = [&](std::size_t j, double r) { sink(i * k + j, r); };
+      if (!cur.inside) {
+        cast_stream<false>(m, k, PoseBeams<M>(m, fan, cur.pose), pose_sink);
+        continue;
       }
+      const double a = cur.pose.a;
+      const double* angle = fan.angle.data();
+      m.cast_fan(cur.fan, a, angle, k, [&, metres](std::size_t j, double hit) {
+        pose_sink(j, std::isfinite(a + angle[j]) ? metres(0.0, hit) : kNaN);
+      });
     }
   }
-
- private:
-  struct Start {
-    GridPose pose;
-    bool inside;  ///< valid, and its start point is in the grid: the fan path
-    typename M::Fan fan;
-  };
-  Start start(const Pose2& q) const {
-    Start s{grid_pose(m_.grid(), q), false, {}};
-    s.inside = s.pose.valid && m_.grid().contains(s.pose.x, s.pose.y);
-    if (s.inside) s.fan = m_.fan(s.pose.x, s.pose.y);
-    return s;
-  }
-
-  const M& m_;
-  const BeamFan& fan_;
-  std::vector<double> theta_, heading_, hit_;
-};
+}
 
 inline Pose2 pose_at(const double* poses, std::size_t i) {
   return {poses[3 * i], poses[3 * i + 1], poses[3 * i + 2]};
@@ -333,7 +323,7 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> chunk(e - b);
     for (std::size_t i = b; i < e; ++i) chunk[i - b] = pose_at(poses, i);
-    FanCaster<M>(m, fan)(chunk.data(), e - b, [&](std::size_t q, double r) { out[b * k + q] = T(r); });
+    cast_fans(m, fan, chunk.data(), e - b, [o = out + b * k](std::size_t q, double r) { o[q] = T(r); });
   });
 }
 
@@ -383,7 +373,6 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> sensors(kBlock);
     std::vector<double> ranges(kBlock * beams), acc(kBlock);
-    FanCaster<M> cast(m, fan);
     for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
       const std::size_t count = std::min(kBlock, e - b0);
       for (std::size_t i = 0; i < count; ++i) {
@@ -397,7 +386,7 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
         const Pose2& q = sensors[i];
         acc[i] = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
       }
-      cast(sensors.data(), count, [&](std::size_t q, double r) { ranges[q] = r; });
+      cast_fans(m, fan, sensors.data(), count, [&](std::size_t q, double r) { ranges[q] = r; });
       // Beam by beam across the block: the poses' sums are independent chains of additions
       // (each still in beam order), which the processor overlaps.
       for (std::size_t j = 0; j < beams; ++j) {

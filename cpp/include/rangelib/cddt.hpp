@@ -97,7 +97,31 @@ class CDDT : public Method {
   /// The fan path (batch.hpp, has_fan): the beams a chunk at a time, each step for the whole
   /// chunk before the next, so that their cache misses overlap; a beam in the same heading bin
   /// as the one before it has its answer.
-  void cast_fan(const Fan& f, const double* theta, std::size_t k, double* hit) const;
+  template <class Hit>
+  void cast_fan(const Fan& f, double a, const double* angle, std::size_t k, Hit&& hit) const {
+    if (f.inside) {
+      for (std::size_t j = 0; j < k; ++j) hit(j, 0.0);
+      return;
+    }
+    constexpr std::size_t kChunk = 32;  // beams whose loads are in flight together
+    State state[kChunk];
+    std::size_t answer[kChunk];  // beam b + i takes the answer of state[answer[i]]
+    double range[kChunk];
+    for (std::size_t b = 0; b < k; b += kChunk) {
+      const std::size_t n = std::min(kChunk, k - b);
+      std::size_t queries = 0;
+      int last = -1;
+      for (std::size_t i = 0; i < n; ++i) {
+        const int bin = bins_.nearest(a + angle[b + i]);
+        if (bin != last) state[queries++] = start(f, bin);
+        last = bin;
+        answer[i] = queries - 1;
+      }
+      for (std::size_t q = 0; q < queries; ++q) step(state[q], range[q]);  // reads the line table
+      for (std::size_t q = 0; q < queries; ++q) step(state[q], range[q]);  // searches the line
+      for (std::size_t i = 0; i < n; ++i) hit(b + i, range[answer[i]]);
+    }
+  }
 
  private:
   /// One stored direction: heading (cos, sin), the lateral coordinate y cos - x sin of the grid's

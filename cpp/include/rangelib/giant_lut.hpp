@@ -63,11 +63,11 @@ class GiantLUT : public Method {
     const Fan f = cell(ray.x, ray.y);
     const int k = bins_.nearest(ray.theta);
     __builtin_prefetch(f.bins + k);
-    return {f.bins + k, ahead(f, k)};
+    return {f.bins + k, ahead(f, heading_[k])};
   }
 
   bool step(State& st, double& hit) const {
-    hit = decode(*st.entry, st.ahead);
+    hit = decode(*st.entry, st.ahead, inv_scale_);
     return true;
   }
 
@@ -78,12 +78,17 @@ class GiantLUT : public Method {
     __builtin_prefetch(f.bins + bins_.count() - 1);
     return f;
   }
-  void cast_fan(const Fan& f, const double* theta, std::size_t k, double* hit) const {
+  template <class Hit>
+  void cast_fan(const Fan& f, double a, const double* angle, std::size_t k, Hit&& hit) const {
+    const AngleBins bins = bins_;  // locals: stores through `hit` cannot change them
+    const Heading* heading = heading_.data();
+    const double inv_scale = inv_scale_;
     for (std::size_t j = 0; j < k; ++j) {
-      const int b = bins_.nearest(theta[j]);
-      hit[j] = decode(f.bins[b], ahead(f, b));
+      const int b = bins.nearest(a + angle[j]);
+      hit(j, decode(f.bins[b], ahead(f, heading[b]), inv_scale));
     }
   }
+
   double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
  private:
@@ -98,12 +103,12 @@ class GiantLUT : public Method {
     const int r = std::clamp(int(std::floor(y)), 0, g.height() - 1);
     return {table_.data() + (std::size_t(r) * g.width() + c) * bins_.count(), x - c - 0.5, y - r - 0.5};
   }
-  /// The offset of the start point from its cell's centre along bin k's heading.
-  double ahead(const Fan& f, int k) const { return f.ox * heading_[k].cos + f.oy * heading_[k].sin; }
-  /// The range in cells from an entry (selects, not branches, on the loaded value: see
-  /// CDDT::finish).
-  double decode(std::uint16_t v, double ahead) const {
-    return v == 0 ? 0.0 : v == kBeyond ? kNoHit : std::max(0.0, v * inv_scale_ - ahead);
+  /// The offset of the start point from its cell's centre along heading h.
+  static double ahead(const Fan& f, const Heading& h) { return f.ox * h.cos + f.oy * h.sin; }
+  /// The range in cells from an entry, with inv_scale = 1 / scale() (selects, not branches, on
+  /// the loaded value: see CDDT::finish).
+  static double decode(std::uint16_t v, double ahead, double inv_scale) {
+    return v == 0 ? 0.0 : v == kBeyond ? kNoHit : std::max(0.0, v * inv_scale - ahead);
   }
 
   GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
