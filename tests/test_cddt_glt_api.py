@@ -98,6 +98,21 @@ def test_properties_report_the_structure():
     assert rangelib.GiantLUT.build_bytes(grid, 16) >= 20 * 30 * 16 * 2
 
 
+def test_a_solid_block_is_one_interval_per_line_through_it():
+    # The build leaves out cells whose neighbours are all occupied and closes the gaps they
+    # leave; the merged intervals must be those of every cell: one per line crossing a solid
+    # block (2 lines per cell of its width across each of the 18 directions), where a hollow
+    # block has two.
+    occ = np.zeros((100, 120), bool)
+    occ[20:80, 30:100] = True
+    solid = rangelib.CDDT(rangelib.OccupancyGrid(occ, 0.05), 10.0, 36)
+    a = 2 * np.pi * np.arange(18) / 36
+    crossing = np.sum(2 * (70 * np.abs(np.sin(a)) + 60 * np.abs(np.cos(a))))
+    assert abs(solid.intervals - crossing) <= 18
+    occ[23:77, 33:97] = False
+    assert rangelib.CDDT(rangelib.OccupancyGrid(occ, 0.05), 10.0, 36).intervals > 1.8 * solid.intervals
+
+
 def test_giant_lut_refuses_a_table_over_budget_before_allocating():
     grid = wall_grid()
     need = rangelib.GiantLUT.build_bytes(grid, 108)

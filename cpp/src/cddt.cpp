@@ -91,11 +91,21 @@ void CDDT::lay_out_directions() {
 void CDDT::build() {
   const OccupancyGrid& g = grid();
   // The occupied cells, row by row: row_start[r] .. row_start[r + 1] index occupied_cols.
+  // Cells whose 8 neighbours are all occupied are left out, and the gaps they leave in the
+  // merged intervals are closed again below: blocking unknown space is nearly all interior
+  // (basement_fixed: 99% of 1.4M occupied cells), and the build's time grows with the cells.
+  const auto interior = [&](int r, int c) {
+    if (r == 0 || c == 0 || r == g.height() - 1 || c == g.width() - 1) return false;
+    for (int dr = -1; dr <= 1; ++dr)
+      for (int dc = -1; dc <= 1; ++dc)
+        if (!g.occupied(r + dr, c + dc)) return false;
+    return true;
+  };
   std::vector<std::uint32_t> row_start(1, 0);
   std::vector<int> occupied_cols;
   for (int r = 0; r < g.height(); ++r) {
     for (int c = 0; c < g.width(); ++c)
-      if (g.occupied(r, c)) occupied_cols.push_back(c);
+      if (g.occupied(r, c) && !interior(r, c)) occupied_cols.push_back(c);
     row_start.push_back(std::uint32_t(occupied_cols.size()));
   }
   const double per_cell = kLinesPerCell;
@@ -141,6 +151,27 @@ void CDDT::build() {
         for (std::uint32_t q = b; q < e; ++q) add_cell(r, occupied_cols[q]);
       else
         for (std::uint32_t q = e; q > b; --q) add_cell(r, occupied_cols[q - 1]);
+    }
+    // A gap between two intervals of a line lies in free cells only or in left-out cells only
+    // (a left-out cell's neighbours all add their chords), so its middle tells which; a gap in
+    // left-out cells is closed, which gives the intervals of the full build.
+    for (int j = 0; j < d.lines; ++j) {
+      std::vector<float>& line = lines[j];
+      const double l = d.lateral_min + (j + 0.5) / per_cell;
+      std::size_t kept = 0;
+      for (std::size_t i = 0; i < line.size(); i += 2) {
+        if (kept > 0) {
+          const double t = 0.5 * (double(line[kept - 1]) + line[i]);
+          const int c = int(std::floor(-l * d.sin + t * d.cos)), r = int(std::floor(l * d.cos + t * d.sin));
+          if (g.inside(r, c) && g.occupied(r, c)) {
+            line[kept - 1] = std::max(line[kept - 1], line[i + 1]);
+            continue;
+          }
+        }
+        line[kept++] = line[i];
+        line[kept++] = line[i + 1];
+      }
+      line.resize(kept);
     }
     std::size_t total = 0;
     for (const auto& line : lines) total += line.size();
