@@ -13,6 +13,7 @@
 
 #include <array>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -246,9 +247,13 @@ py::class_<M> bind_method(py::module_& m, const char* name, const char* doc) {
                throw py::value_error("table must be a non-empty square (T, T) array, got " +
                                      shape_of(table));
              const double* tab = table.data();
-             for (py::ssize_t i = 0; i < table.size(); ++i)
-               if (!(tab[i] >= 0.0) || !std::isfinite(tab[i]))
-                 throw py::value_error("table must hold finite non-negative values");
+             // A count, with no early exit and the size read once (py::array::size multiplies
+             // the shape out), so that the check vectorizes: it was a fifth of a 1000-pose call.
+             const py::ssize_t size = table.size();
+             py::ssize_t good = 0;
+             for (py::ssize_t i = 0; i < size; ++i)
+               good += (tab[i] >= 0.0) & (tab[i] <= std::numeric_limits<double>::max());
+             if (good != size) throw py::value_error("table must hold finite non-negative values");
              const double mpc = metres_per_cell.is_none() ? self.grid().resolution()
                                                           : metres_per_cell.cast<double>();
              if (!(mpc > 0.0) || !std::isfinite(mpc))

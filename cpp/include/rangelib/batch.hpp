@@ -356,14 +356,20 @@ template <class M>
 void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
                        std::size_t k, const double* observed, const double* table, std::size_t t,
                        const SensorModelParams& params, double* out, int threads) {
-  std::vector<double> beam_angles;
-  std::vector<double> rows;  // rows[j * t + d] = log table[z_j, d], for the beams kept
+  // The log-table rows of the observed ranges, each row once (beams beyond the table's range
+  // share its last row): rows[row_of[j] + d] = log table[z_j, d], for the beams kept.
+  std::vector<double> beam_angles, rows;
+  std::vector<std::size_t> row_of, row_at(t, std::size_t(-1));
   for (std::size_t j = 0; j < k; ++j) {
     if (!std::isfinite(observed[j])) continue;
     const double zc = std::round(std::max(0.0, observed[j] / params.metres_per_cell));
     const std::size_t z = std::size_t(std::min(zc, double(t - 1)));
     beam_angles.push_back(angles[j]);
-    for (std::size_t d = 0; d < t; ++d) rows.push_back(std::log(table[z * t + d]));
+    if (row_at[z] == std::size_t(-1)) {
+      row_at[z] = rows.size();
+      for (std::size_t d = 0; d < t; ++d) rows.push_back(std::log(table[z * t + d]));
+    }
+    row_of.push_back(row_at[z]);
   }
   const BeamFan fan(beam_angles.data(), beam_angles.size());
   const std::size_t beams = fan.size();
@@ -390,7 +396,7 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
       // Beam by beam across the block: the poses' sums are independent chains of additions
       // (each still in beam order), which the processor overlaps.
       for (std::size_t j = 0; j < beams; ++j) {
-        const double* row = rows.data() + j * t;
+        const double* row = rows.data() + row_of[j];
         for (std::size_t i = 0; i < count; ++i) {
           // A NaN range stays NaN through min and round and fails the comparison.
           const double d = std::min(round_nonnegative(ranges[i * beams + j] * inv), top);
