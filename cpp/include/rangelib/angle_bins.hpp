@@ -15,6 +15,7 @@ class AngleBins {
     if (count < 1)
       throw std::invalid_argument("theta_bins must be >= 1, got " + std::to_string(count));
     per_radian_ = count / (2.0 * M_PI);
+    turn_ = count;
     inv_count_ = 1.0 / count;
   }
 
@@ -26,7 +27,7 @@ class AngleBins {
     const double q = std::floor(theta * per_radian_ + 0.5);
     if (!(std::abs(q) < 1e15))  // far turns; a non-finite heading still gets a bin
       return std::isfinite(q) ? wrap(std::fmod(q, double(count_))) : 0;
-    return wrap(q - count_ * std::floor(q * inv_count_));  // within a turn of [0, count)
+    return wrap(q - turn_ * std::floor(q * inv_count_));  // within a turn of [0, count)
   }
 
  private:
@@ -37,7 +38,7 @@ class AngleBins {
   }
 
   int count_;
-  double per_radian_, inv_count_;
+  double per_radian_, turn_, inv_count_;  // turn_: count as a double
 };
 
 }  // namespace rangelib
