@@ -116,13 +116,13 @@ constexpr int kLanes = 4;
 /// same as a lone cast's.
 template <bool Lanes, class M, class QueryAt, class Sink>
 void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
+  const Metres metres = metres_of(m);
   // Reports a query that needs no walking; true if it did.
   const auto settle = [&](std::size_t i, const GridQuery& q) {
     if (q.kind == GridQuery::kCast) return false;
-    sink(i, q.kind == GridQuery::kMiss ? m.max_cells() * m.grid().resolution() : kNaN);
+    sink(i, q.kind == GridQuery::kMiss ? metres.max_cells * metres.resolution : kNaN);
     return true;
   };
-  const Metres metres = metres_of(m);
   const auto finish = [&](std::size_t i, double t0, double hit) { sink(i, metres(t0, hit)); };
   if constexpr (!Lanes) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -256,7 +256,7 @@ class FanQueries {
 };
 
 /// Casts the fans of beams from poses[0 .. n) and calls sink(i * K + j, range_metres) for beam j
-/// of pose i, in that order. A method with a fan path (has_fan) casts each pose's beams from
+/// of pose i (in no fixed order: lanes finish out of turn). A method with a fan path (has_fan) casts each pose's beams from
 /// inside the grid together: the pose is converted, located and tested once, and each beam
 /// costs only its heading bin and lookup; poses outside the grid take the general queries.
 template <class M, class Sink>
