@@ -162,7 +162,8 @@ void CDDT::build() {
       for (std::size_t i = 0; i < line.size(); i += 2) {
         if (kept > 0) {
           const double t = 0.5 * (double(line[kept - 1]) + line[i]);
-          const int c = int(std::floor(-l * d.sin + t * d.cos)), r = int(std::floor(l * d.cos + t * d.sin));
+          const int c = int(std::floor(-l * d.sin + t * d.cos));
+          const int r = int(std::floor(l * d.cos + t * d.sin));
           if (g.inside(r, c) && g.occupied(r, c)) {
             line[kept - 1] = std::max(line[kept - 1], line[i + 1]);
             continue;

@@ -236,7 +236,8 @@ template <class M>
 class FanQueries {
  public:
   FanQueries(const M& m, const BeamFan& fan, const Pose2* poses)
-      : m_(m), fan_(fan), poses_(poses), beams_(m, fan, {false, 0.0, 0.0, 0.0}), beam_(fan.size()) {}
+      : m_(m), fan_(fan), poses_(poses), beams_(m, fan, {false, 0.0, 0.0, 0.0}),
+        beam_(fan.size()) {}
 
   GridQuery operator()(std::size_t /*k*/) {
     if (beam_ == fan_.size()) {
@@ -256,9 +257,10 @@ class FanQueries {
 };
 
 /// Casts the fans of beams from poses[0 .. n) and calls sink(i * K + j, range_metres) for beam j
-/// of pose i (in no fixed order: lanes finish out of turn). A method with a fan path (has_fan) casts each pose's beams from
-/// inside the grid together: the pose is converted, located and tested once, and each beam
-/// costs only its heading bin and lookup; poses outside the grid take the general queries.
+/// of pose i (in no fixed order: lanes finish out of turn). A method with a fan path (has_fan)
+/// casts each pose's beams from inside the grid together: the pose is converted, located and
+/// tested once, and each beam costs only its heading bin and lookup; poses outside the grid take
+/// the general queries.
 template <class M, class Sink>
 void cast_fans(const M& m, const BeamFan& fan, const Pose2* poses, std::size_t n, Sink&& sink) {
   const std::size_t k = fan.size();
@@ -323,7 +325,8 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> chunk(e - b);
     for (std::size_t i = b; i < e; ++i) chunk[i - b] = pose_at(poses, i);
-    cast_fans(m, fan, chunk.data(), e - b, [o = out + b * k](std::size_t q, double r) { o[q] = T(r); });
+    cast_fans(m, fan, chunk.data(), e - b,
+              [o = out + b * k](std::size_t q, double r) { o[q] = T(r); });
   });
 }
 
