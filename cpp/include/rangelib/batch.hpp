@@ -81,13 +81,30 @@ struct has_steps : std::false_type {};
 template <class M>
 struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
 
-/// A stepped method whose fans of beams read adjacent memory, so that they have no cache miss
-/// to overlap, says `static constexpr bool kFanLanes = false;` and walks fans one ray at a time.
+/// Methods whose beams from one start point share work declare `Fan`,
+///   Fan fan(double x, double y) const;  // a start point in the closed grid rectangle
+///   template <class Hit>
+///   void cast_fan(const Fan& f, double a, const double* angle, std::size_t k, Hit&& hit) const;
+/// which calls hit(j, cast({x, y, ., ., a + angle[j]}, max_cells())) for j = 0, 1, ..., k - 1
+/// (any value when a + angle[j] is not finite: the batch answers NaN). The batch prepares each
+/// pose's Fan while the previous pose's beams are cast, so `fan` may prefetch what they read.
 template <class M, class = void>
-struct fan_lanes : has_steps<M> {};
+struct has_fan : std::false_type {};
 template <class M>
-struct fan_lanes<M, std::void_t<decltype(M::kFanLanes)>>
-    : std::bool_constant<M::kFanLanes && has_steps<M>::value> {};
+struct has_fan<M, std::void_t<typename M::Fan>> : std::true_type {};
+
+/// Range in metres of a hit `hit` cells beyond `t0`, capped at the maximum range (held by value,
+/// so that a loop storing ranges keeps them in registers).
+struct Metres {
+  double max_cells, resolution;
+  double operator()(double t0, double hit) const {
+    return std::min(max_cells, t0 + hit) * resolution;
+  }
+};
+template <class M>
+Metres metres_of(const M& m) {
+  return {m.max_cells(), m.grid().resolution()};
+}
 
 /// Rays walked side by side by a stepped method; four measured best on ray marching.
 constexpr int kLanes = 4;
@@ -99,16 +116,14 @@ constexpr int kLanes = 4;
 /// same as a lone cast's.
 template <bool Lanes, class M, class QueryAt, class Sink>
 void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
-  const double max_cells = m.max_cells(), res = m.grid().resolution();
+  const Metres metres = metres_of(m);
   // Reports a query that needs no walking; true if it did.
   const auto settle = [&](std::size_t i, const GridQuery& q) {
     if (q.kind == GridQuery::kCast) return false;
-    sink(i, q.kind == GridQuery::kMiss ? max_cells * res : kNaN);
+    sink(i, q.kind == GridQuery::kMiss ? metres.max_cells * metres.resolution : kNaN);
     return true;
   };
-  const auto finish = [&](std::size_t i, double t0, double hit) {
-    sink(i, std::min(max_cells, t0 + hit) * res);
-  };
+  const auto finish = [&](std::size_t i, double t0, double hit) { sink(i, metres(t0, hit)); };
   if constexpr (!Lanes) {
     for (std::size_t i = 0; i < n; ++i) {
       const GridQuery q = query_at(i);
@@ -179,6 +194,41 @@ struct BeamFan {
   std::vector<double> angle, c, s;
 };
 
+/// A pose in the grid frame (start point in cells, heading), or not valid if not finite.
+struct GridPose {
+  bool valid;
+  double x, y, a;
+};
+
+inline GridPose grid_pose(const OccupancyGrid& g, const Pose2& q) {
+  if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.theta))
+    return {false, 0.0, 0.0, 0.0};
+  const Eigen::Vector2d p = g.world_to_grid({q.x, q.y});
+  return {true, p.x(), p.y(), g.world_to_grid_angle(q.theta)};
+}
+
+/// The beams of one pose's fan as queries: beam_(j) is the ray at heading pose + angle[j].
+template <class M>
+class PoseBeams {
+ public:
+  PoseBeams(const M& m, const BeamFan& fan, const GridPose& pose)
+      : m_(&m), fan_(&fan), pose_(pose),
+        ca_(pose.valid ? std::cos(pose.a) : 0.0), sa_(pose.valid ? std::sin(pose.a) : 0.0) {}
+
+  GridQuery operator()(std::size_t j) const {
+    const BeamFan& f = *fan_;
+    if (!pose_.valid || !std::isfinite(f.angle[j])) return {GridQuery::kInvalid, {}, 0.0, 0.0};
+    const double dx = ca_ * f.c[j] - sa_ * f.s[j], dy = sa_ * f.c[j] + ca_ * f.s[j];
+    return grid_query(*m_, pose_.x, pose_.y, dx, dy, pose_.a + f.angle[j]);
+  }
+
+ private:
+  const M* m_;  // pointers, so that FanQueries can move on to the next pose by assignment
+  const BeamFan* fan_;
+  GridPose pose_;
+  double ca_, sa_;
+};
+
 /// The queries of the fans of beams from poses[0], poses[1], ...: query k is beam k % K of pose
 /// k / K. They must be asked for in order, k = 0, 1, 2, ...: each pose is converted to the grid
 /// once, and no query pays for a division.
@@ -186,40 +236,67 @@ template <class M>
 class FanQueries {
  public:
   FanQueries(const M& m, const BeamFan& fan, const Pose2* poses)
-      : m_(m), fan_(fan), poses_(poses), beam_(fan.size()) {}
+      : m_(m), fan_(fan), poses_(poses), beams_(m, fan, {false, 0.0, 0.0, 0.0}),
+        beam_(fan.size()) {}
 
   GridQuery operator()(std::size_t /*k*/) {
     if (beam_ == fan_.size()) {
       beam_ = 0;
-      load(pose_ + 1);
+      beams_ = PoseBeams<M>(m_, fan_, grid_pose(m_.grid(), poses_[++pose_]));
     }
-    const std::size_t j = beam_++;
-    if (!valid_ || !std::isfinite(fan_.angle[j])) return {GridQuery::kInvalid, {}, 0.0, 0.0};
-    const double dx = ca_ * fan_.c[j] - sa_ * fan_.s[j], dy = sa_ * fan_.c[j] + ca_ * fan_.s[j];
-    return grid_query(m_, p_.x(), p_.y(), dx, dy, a_ + fan_.angle[j]);
+    return beams_(beam_++);
   }
 
  private:
-  void load(std::size_t i) {
-    pose_ = i;
-    const Pose2& q = poses_[i];
-    valid_ = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta);
-    if (!valid_) return;
-    p_ = m_.grid().world_to_grid({q.x, q.y});
-    a_ = m_.grid().world_to_grid_angle(q.theta);
-    ca_ = std::cos(a_);
-    sa_ = std::sin(a_);
-  }
-
   const M& m_;
   const BeamFan& fan_;
   const Pose2* poses_;
+  PoseBeams<M> beams_;
   std::size_t beam_;                    // next beam of the current pose
   std::size_t pose_ = std::size_t(-1);  // the current pose (none yet)
-  bool valid_ = false;
-  Eigen::Vector2d p_;
-  double a_ = 0.0, ca_ = 0.0, sa_ = 0.0;
 };
+
+/// Casts the fans of beams from poses[0 .. n) and calls sink(i * K + j, range_metres) for beam j
+/// of pose i (in no fixed order: lanes finish out of turn). A method with a fan path (has_fan)
+/// casts each pose's beams from inside the grid together: the pose is converted, located and
+/// tested once, and each beam costs only its heading bin and lookup; poses outside the grid take
+/// the general queries.
+template <class M, class Sink>
+void cast_fans(const M& m, const BeamFan& fan, const Pose2* poses, std::size_t n, Sink&& sink) {
+  const std::size_t k = fan.size();
+  if constexpr (!has_fan<M>::value) {
+    cast_stream<has_steps<M>::value>(m, n * k, FanQueries<M>(m, fan, poses), sink);
+  } else {
+    struct Start {
+      GridPose pose;
+      bool inside;  // valid, and its start point is in the grid: the fan path
+      typename M::Fan fan;
+    };
+    const auto start = [&](const Pose2& q) {
+      Start s{grid_pose(m.grid(), q), false, {}};
+      s.inside = s.pose.valid && m.grid().contains(s.pose.x, s.pose.y);
+      if (s.inside) s.fan = m.fan(s.pose.x, s.pose.y);
+      return s;
+    };
+    if (n == 0) return;
+    const Metres metres = metres_of(m);
+    Start next = start(poses[0]);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Start cur = next;
+      if (i + 1 < n) next = start(poses[i + 1]);  // its fan's loads overlap this pose's beams
+      const auto pose_sink = [&](std::size_t j, double r) { sink(i * k + j, r); };
+      if (!cur.inside) {
+        cast_stream<false>(m, k, PoseBeams<M>(m, fan, cur.pose), pose_sink);
+        continue;
+      }
+      const double a = cur.pose.a;
+      const double* angle = fan.angle.data();
+      m.cast_fan(cur.fan, a, angle, k, [&, metres](std::size_t j, double hit) {
+        pose_sink(j, std::isfinite(a + angle[j]) ? metres(0.0, hit) : kNaN);
+      });
+    }
+  }
+}
 
 inline Pose2 pose_at(const double* poses, std::size_t i) {
   return {poses[3 * i], poses[3 * i + 1], poses[3 * i + 2]};
@@ -248,9 +325,17 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> chunk(e - b);
     for (std::size_t i = b; i < e; ++i) chunk[i - b] = pose_at(poses, i);
-    cast_stream<fan_lanes<M>::value>(m, (e - b) * k, FanQueries<M>(m, fan, chunk.data()),
-                [&](std::size_t q, double r) { out[b * k + q] = T(r); });
+    cast_fans(m, fan, chunk.data(), e - b,
+              [o = out + b * k](std::size_t q, double r) { o[q] = T(r); });
   });
+}
+
+/// std::round(x) for x >= 0 or NaN, inline and branch-free (the library call was a tenth of the
+/// sensor model, and a branch on the fraction is mispredicted half the time).
+inline double round_nonnegative(double x) {
+  const double t = std::trunc(x);
+  const double up = x - t >= 0.5 ? 1.0 : 0.0;  // x - t is exact
+  return t + up;
 }
 
 /// Parameters of the fused sensor-model evaluation.
@@ -274,14 +359,20 @@ template <class M>
 void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
                        std::size_t k, const double* observed, const double* table, std::size_t t,
                        const SensorModelParams& params, double* out, int threads) {
-  std::vector<double> beam_angles;
-  std::vector<double> rows;  // rows[j * t + d] = log table[z_j, d], for the beams kept
+  // The log-table rows of the observed ranges, each row once (beams beyond the table's range
+  // share its last row): rows[row_of[j] + d] = log table[z_j, d], for the beams kept.
+  std::vector<double> beam_angles, rows;
+  std::vector<std::size_t> row_of, row_at(t, std::size_t(-1));
   for (std::size_t j = 0; j < k; ++j) {
     if (!std::isfinite(observed[j])) continue;
     const double zc = std::round(std::max(0.0, observed[j] / params.metres_per_cell));
     const std::size_t z = std::size_t(std::min(zc, double(t - 1)));
     beam_angles.push_back(angles[j]);
-    for (std::size_t d = 0; d < t; ++d) rows.push_back(std::log(table[z * t + d]));
+    if (row_at[z] == std::size_t(-1)) {
+      row_at[z] = rows.size();
+      for (std::size_t d = 0; d < t; ++d) rows.push_back(std::log(table[z * t + d]));
+    }
+    row_of.push_back(row_at[z]);
   }
   const BeamFan fan(beam_angles.data(), beam_angles.size());
   const std::size_t beams = fan.size();
@@ -290,25 +381,33 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
   constexpr std::size_t kBlock = 64;  // poses per block: a small ranges buffer, still many lanes
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> sensors(kBlock);
-    std::vector<double> ranges(kBlock * beams);
+    std::vector<double> ranges(kBlock * beams), acc(kBlock);
     for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
       const std::size_t count = std::min(kBlock, e - b0);
       for (std::size_t i = 0; i < count; ++i) {
         const Pose2 p = pose_at(poses, b0 + i);
-        const double c = std::cos(p.theta), s = std::sin(p.theta);
-        sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
-      }
-      cast_stream<fan_lanes<M>::value>(m, count * beams, FanQueries<M>(m, fan, sensors.data()),
-                  [&](std::size_t q, double r) { ranges[q] = r; });
-      for (std::size_t i = 0; i < count; ++i) {
-        const Pose2& q = sensors[i];
-        double acc = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
-        for (std::size_t j = 0; j < beams; ++j) {
-          // A NaN range stays NaN through min and round and fails the comparison.
-          const double d = std::min(std::round(ranges[i * beams + j] * inv), top);
-          acc += d >= 0.0 ? rows[j * t + std::size_t(d)] : kNaN;
+        if (o.x == 0.0 && o.y == 0.0) {  // no sine and cosine (a NaN heading stays invalid)
+          sensors[i] = {p.x, p.y, p.theta + o.theta};
+        } else {
+          const double c = std::cos(p.theta), s = std::sin(p.theta);
+          sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
         }
-        const double ll = params.squash * acc;
+        const Pose2& q = sensors[i];
+        acc[i] = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
+      }
+      cast_fans(m, fan, sensors.data(), count, [&](std::size_t q, double r) { ranges[q] = r; });
+      // Beam by beam across the block: the poses' sums are independent chains of additions
+      // (each still in beam order), which the processor overlaps.
+      for (std::size_t j = 0; j < beams; ++j) {
+        const double* row = rows.data() + row_of[j];
+        for (std::size_t i = 0; i < count; ++i) {
+          // A NaN range stays NaN through min and round and fails the comparison.
+          const double d = std::min(round_nonnegative(ranges[i * beams + j] * inv), top);
+          acc[i] += d >= 0.0 ? row[std::ptrdiff_t(d)] : kNaN;
+        }
+      }
+      for (std::size_t i = 0; i < count; ++i) {
+        const double ll = params.squash * acc[i];
         out[b0 + i] = params.log ? ll : std::exp(ll);
       }
     }
