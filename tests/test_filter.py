@@ -29,7 +29,7 @@ def rooms() -> Map:
 
 def test_config_round_trip_and_documentation():
     config = FilterConfig()
-    assert config.method == "rm" and config.init_sigma_xy == 0.5 and config.init_sigma_theta == 0.4
+    assert config.method == "cddt" and config.init_sigma_xy == 0.5 and config.init_sigma_theta == 0.4
     assert FilterConfig.from_dict(config.to_dict()) == config
     changed = FilterConfig.from_dict({"particles": 123, "laser_offset": [0.25, 0, 0], "metres_per_cell": 0.1, "squash": 1})
     assert changed.particles == 123 and changed.laser_offset == (0.25, 0.0, 0.0) and changed.squash == 1.0
@@ -53,6 +53,9 @@ def test_config_round_trip_and_documentation():
         ({"method": 3}, "method must be one of"),
         ({"odom_alpha1": -1}, "odom_alpha1 must be >= 0"),
         ({"laser_offset": [1, 2]}, "laser_offset"),
+        ({"keep_modes": -1}, "keep_modes must be >= 0"),
+        ({"mode_particles": 0}, "mode_particles must be >= 1"),
+        ({"mode_log_floor": 0}, "mode_log_floor must be > 0"),
     ],
 )
 def test_bad_config(values, message):
@@ -327,7 +330,8 @@ def test_resampling_keeps_a_light_mode_with_its_weight(rooms, log_weight):
     pf = two_modes(rooms, log_weight)
     pf.resample()
     light = light_mode(pf)
-    assert light.sum() >= pf.config.mode_particles  # topped up to the minimum
+    cfg = pf.config
+    assert light.sum() >= min(cfg.mode_particles, cfg.particles // cfg.keep_modes) > 0  # topped up to the minimum
     assert pf.weights.sum() == pytest.approx(1.0)
     share = np.exp(log_weight) / (1 + np.exp(log_weight))
     assert pf.weights[light].sum() == pytest.approx(share, rel=1e-9)  # the mode's weight is unchanged

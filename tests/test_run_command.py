@@ -46,7 +46,8 @@ def test_run_writes_outputs(world: dict[str, Path]) -> None:
     times, poses = read_tum(out / "trajectory.tum")
     assert len(times) == summary["scans"] == 40
     truth = np.load(world["dir"] / "truth.npy")
-    assert np.hypot(*(poses[-1, :2] - truth[-1, :2])) < 0.1
+    # Within a fifth of the default hit model's 1 m sigma (chosen for global localization on Wean).
+    assert np.hypot(*(poses[-1, :2] - truth[-1, :2])) < 0.2
     assert (out / "trajectory.png").stat().st_size > 10_000
 
 

@@ -47,7 +47,7 @@ class FilterConfig:
     )
     kld_epsilon: float = _param(0.05, "KLD-sampling: bound on the K-L distance to the true posterior")
     kld_z: float = _param(2.33, "KLD-sampling: upper standard normal quantile of the bound (2.33 = 99%)")
-    method: str = _param("rm", f"ray-casting method, one of {list(METHODS)} (rm is exact; glt is the fastest)")
+    method: str = _param("cddt", f"ray-casting method, one of {list(METHODS)} (cddt: 96% of rays within a cell; bl, rm: exact)")
     max_range: float = _param(81.83, "ray-casting range cap, metres (readings beyond count as max range; the CMU laser's)")
     theta_bins: int = _param(0, "heading bins of cddt / pcddt / glt, 0 = rangelib's default")
     threads: int = _param(0, "worker threads of the ray-casting kernel, 0 = all cores")
@@ -83,7 +83,7 @@ class FilterConfig:
     resampler: str = _param("systematic", f"resampling scheme, one of {list(RESAMPLERS)}")
     resample_threshold: float = _param(0.5, "resample when ESS < threshold * N (1.0 = always)")
     keep_modes: int = _param(16, "resampling keeps this many of the heaviest clusters alive, however light (0 = off)")
-    mode_particles: int = _param(100, "... with at least this many particles each (weighted by the cluster's share)")
+    mode_particles: int = _param(100, "... with at least this many particles each (at most particles / keep_modes), weighted by the cluster's share")
     mode_log_floor: float = _param(100.0, "... while a cluster's log weight is within this of the heaviest's")
     # --- initialization, estimate, update gates
     init_sigma_xy: float = _param(0.5, "std of x and y around an initial pose, metres")
@@ -120,6 +120,9 @@ class FilterConfig:
             (self.metres_per_cell >= 0, "metres_per_cell must be >= 0 (0 = the map resolution)"),
             (len(self.laser_offset) == 3, "laser_offset must be (x, y, theta)"),
             (self.cluster_xy > 0 and self.cluster_theta > 0, "cluster_xy and cluster_theta must be > 0"),
+            (self.keep_modes >= 0, "keep_modes must be >= 0"),
+            (self.mode_particles >= 1, "mode_particles must be >= 1"),
+            (self.mode_log_floor > 0, "mode_log_floor must be > 0"),
         ]
         nonnegative = [
             "odom_alpha1", "odom_alpha2", "odom_alpha3", "odom_alpha4", "motion_sigma_x", "motion_sigma_y",
@@ -411,7 +414,8 @@ class ParticleFilter:
 
         Of the ``keep_modes`` heaviest clusters (:func:`cluster_labels`) within
         ``mode_log_floor`` of the heaviest in log weight, each gets at least ``mode_particles``
-        particles, drawn from its own members; every cluster's particles then share its weight
+        particles (at most ``particles / keep_modes``: the kept clusters together never take more
+        than the configured count), drawn from its own members; every cluster's particles then share its weight
         equally, so the cloud still represents the same distribution (importance weights) while a
         hypothesis the recent scans disfavour survives until later scans decide (clustered
         particle filtering, Milstein et al. 2002). Returns the indices and their normalized
@@ -426,7 +430,7 @@ class ParticleFilter:
         drawn = np.bincount(labels[indices], minlength=len(mass))
         extra = []
         for cluster in heaviest:
-            missing = cfg.mode_particles - drawn[cluster]
+            missing = min(cfg.mode_particles, cfg.particles // cfg.keep_modes) - drawn[cluster]
             if missing > 0:
                 members = np.flatnonzero(labels == cluster)
                 extra.append(members[self._resample(self.weights[members] / mass[cluster], missing, self.rng)])

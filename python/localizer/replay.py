@@ -175,7 +175,7 @@ class ReplayResult:
             "updates": int(self.updated.sum()),
             "odometry_records": self.odometry_records,
             "bad_lines_skipped": len(self.bad_lines),
-            "particles": int(len(self.particles)),
+            "final_particles": int(len(self.particles)),
             "wall_seconds": self.wall_seconds,
             "update_seconds": timing,
             "updates_per_second": float(seconds.size / seconds.sum()) if seconds.sum() > 0 else None,
