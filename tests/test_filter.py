@@ -258,42 +258,72 @@ def test_global_initialization_keeps_clear_of_walls(rooms):
 
 
 def recovering_filter(rooms, **changes):
-    config = FilterConfig(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0, laser_offset=(0.0, 0.0, 0.0),
-                          recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, keep_modes=0, sigma_hit=3.0, **changes)
-    return ParticleFilter(rooms, config)
+    values = dict(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0, laser_offset=(0.0, 0.0, 0.0),
+                  recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, keep_modes=0, sigma_hit=3.0)
+    return ParticleFilter(rooms, FilterConfig(**(values | changes)))
+
+
+def kidnap_scans(pf):
+    """A scan from the filter's pose and one from elsewhere in ``rooms``, 30 beams."""
+    angles = np.linspace(-1.5, 1.5, 30)
+    here = pf.caster.calc_range_repeat_angles(np.array([[3.0, 1.0, 0.5]]), angles)[0]
+    elsewhere = pf.caster.calc_range_repeat_angles(np.array([[5.0, 0.5, 2.5]]), angles)[0]
+    return angles, here, elsewhere
 
 
 def test_augmented_mcl_injects_only_when_the_likelihood_drops(rooms):
     pf = recovering_filter(rooms)
-    pose = np.array([3.0, 1.0, 0.5])
-    pf.initialize_pose(pose, np.diag([0.01, 0.01, 0.001]))
-    angles = np.linspace(-1.5, 1.5, 30)
-    scan = pf.caster.calc_range_repeat_angles(pose[None], angles)[0]
+    pf.initialize_pose([3.0, 1.0, 0.5], np.diag([0.01, 0.01, 0.001]))
+    angles, scan, elsewhere = kidnap_scans(pf)
     for _ in range(10):  # steady: the scan keeps fitting
         pf.update(scan, angles)
     assert pf.injected == 0 and pf.injection_probability < 0.05
-    elsewhere = pf.caster.calc_range_repeat_angles(np.array([[5.0, 0.5, 2.5]]), angles)[0]
     pf.update(elsewhere, angles)  # kidnapped: the likelihood collapses
     pf.update(elsewhere, angles)
     assert pf.injected > 0.3 * pf.n
-    assert rooms.is_free(pf.particles[:, :2]).all()
+    # The injected ones (the others stay by the old pose) go where a global initialization puts
+    # particles: free cells clear of walls.
+    injected = pf.particles[np.hypot(*(pf.particles[:, :2] - [3.0, 1.0]).T) > 0.5]
+    rows, cols, inside = rooms.cell_index(injected[:, :2])
+    assert len(injected) > 0.3 * pf.n
+    assert inside.all() and np.isin(rows * rooms.shape[1] + cols, pf.spawn_cells()).all()
     off = ParticleFilter(rooms, dataclasses.replace(pf.config, recovery_alpha_slow=0.0, recovery_alpha_fast=0.0))
-    off.initialize_pose(pose, np.diag([0.01, 0.01, 0.001]))
+    off.initialize_pose([3.0, 1.0, 0.5], np.diag([0.01, 0.01, 0.001]))
     for ranges in [scan] * 10 + [elsewhere] * 2:
         off.update(ranges, angles)
     assert off.injected == 0 and off.injection_probability == 0.0
 
 
-def test_augmented_mcl_averages_do_not_underflow(rooms):
-    pf = recovering_filter(rooms, beams=0, squash=1.0)
-    pf = ParticleFilter(rooms, dataclasses.replace(pf.config, resample_threshold=0.0))  # keep the averages
+def test_augmented_mcl_averages_the_per_beam_likelihood(rooms):
+    pf = recovering_filter(rooms, beams=0, squash=1.0, resample_threshold=0.0)  # keep the averages
     pose = np.array([3.0, 1.0, 0.5])
     pf.initialize_pose(pose, np.diag([1e-4, 1e-4, 1e-4]))
     angles = np.linspace(-np.pi, np.pi, 2000, endpoint=False)
-    pf.update(pf.caster.calc_range_repeat_angles(pose[None], angles)[0], angles)
-    pf.update(np.full(2000, 0.0), angles)  # every beam says "touching a wall": thousands below 0
-    assert np.isfinite(pf.log_w_slow) and np.isfinite(pf.log_w_fast) and pf.log_w_slow < -1000
-    assert 0.4 < pf.injection_probability <= 1.0  # 1 - (1 - alpha_fast) / (1 - alpha_slow) after a collapse
+    ranges = pf.caster.calc_range_repeat_angles(pose[None], angles)[0]
+    pf.update(ranges, angles)
+    fit = pf.recovery.w_slow
+    # One reading's likelihood, at most the table's largest entry: not e^-thousands.
+    assert 0.01 < fit <= pf.sensor_model.table.max()
+    ranges[1000:] = np.nan  # half the beams read nothing: the same per-beam fit
+    pf.update(ranges, angles)
+    assert pf.recovery.w_fast == pytest.approx(fit, rel=0.05)
+    pf.update(np.full(2000, 0.0), angles)  # every beam says "touching a wall"
+    assert 0 < pf.recovery.w_fast < pf.recovery.w_slow
+    assert pf.injection_probability == pytest.approx(1 - pf.recovery.w_fast / pf.recovery.w_slow)
+    assert pf.injection_probability > 0.1
+
+
+def test_a_lost_filter_searches_with_kld_samplings_largest_cloud(rooms):
+    pf = recovering_filter(rooms, particles=500, initial_particles_factor=10.0)
+    pf.initialize_pose([3.0, 1.0, 0.5], np.diag([1e-4, 1e-4, 1e-4]))
+    angles, scan, elsewhere = kidnap_scans(pf)
+    for _ in range(10):
+        pf.update(scan, angles)
+    assert pf.n == 500  # converged: KLD-sampling's fewest
+    pf.update(elsewhere, angles)
+    pf.update(elsewhere, angles)
+    # The injected share spreads over the map, so KLD-sampling counts many bins and draws more.
+    assert pf.n > 2000
 
 
 def test_kld_sampling_shrinks_a_converged_cloud(rooms):

@@ -21,6 +21,7 @@ from localizer.errors import LocalizerError
 from localizer.estimate import ESTIMATORS, Estimate, cluster_labels, estimate_pose
 from localizer.maps import Map
 from localizer.motion_model import GaussianNoise, MotionNoise, OdometryNoise, sample_motion, wrap_angle
+from localizer.recovery import RecoveryRule
 from localizer.resampling import RESAMPLERS, effective_sample_size, resampler, should_resample
 from localizer.sensor_model import BEAM_SELECTIONS, SHORT_MODELS, SensorModel
 
@@ -190,11 +191,6 @@ class FilterConfig:
         """The largest particle count: a global initialization's, KLD-sampling's cap."""
         return max(self.particles, int(round(self.particles * self.initial_particles_factor)))
 
-    @property
-    def recovers(self) -> bool:
-        """Whether augmented MCL injects random particles (both rates set, fast above slow)."""
-        return 0 < self.recovery_alpha_slow < self.recovery_alpha_fast
-
     def motion_noise(self) -> MotionNoise | None:
         """The configured noise model, None when ``deterministic``."""
         if self.deterministic:
@@ -231,6 +227,10 @@ class ParticleFilter:
         to uniform.
     resamples : int
         How many updates resampled.
+    recovery : RecoveryRule
+        Augmented MCL's likelihood averages (``recovery_alpha_slow/fast``).
+    injected : int
+        How many random particles augmented MCL has injected.
     """
 
     def __init__(self, map: Map, config: FilterConfig | None = None, *, caster: Any = None) -> None:
@@ -250,10 +250,7 @@ class ParticleFilter:
         self.weight_resets = 0
         self.resamples = 0
         self.injected = 0
-        # Augmented MCL's long- and short-term averages of the mean likelihood, as logs (the
-        # likelihoods of a 30-beam scan underflow float64); None until the first update.
-        self.log_w_slow: float | None = None
-        self.log_w_fast: float | None = None
+        self.recovery = RecoveryRule(self.config.recovery_alpha_slow, self.config.recovery_alpha_fast)
         self._spawn_cells: np.ndarray | None = None
 
     @property
@@ -334,29 +331,16 @@ class ParticleFilter:
             weights = np.exp(log_w - best)
             total = weights.sum()
             self.weights = weights / total
-            self._track_likelihood(best + np.log(total))  # log of the weighted mean likelihood
+            observed, _ = self.sensor_model.select(ranges, angles)
+            self.recovery.observe(best + np.log(total), int(np.isfinite(observed).sum()), self.config.squash)
         self.ess = effective_sample_size(self.weights)
         if should_resample(self.ess, self.n, self.config.resample_threshold):
             self.resample()
 
-    def _track_likelihood(self, log_mean: float) -> None:
-        """Move augmented MCL's averages toward this update's mean likelihood (Prob. Rob. table 8.3)."""
-        cfg = self.config
-        if self.log_w_slow is None or self.log_w_fast is None:
-            self.log_w_slow = self.log_w_fast = log_mean
-            return
-        for name, alpha in (("log_w_slow", cfg.recovery_alpha_slow), ("log_w_fast", cfg.recovery_alpha_fast)):
-            if alpha > 0:  # w += alpha (mean - w), in log space
-                old = getattr(self, name)
-                setattr(self, name, float(np.logaddexp(np.log1p(-alpha) + old if alpha < 1 else -np.inf,
-                                                       np.log(alpha) + log_mean)))
-
     @property
     def injection_probability(self) -> float:
-        """Augmented MCL's share of random particles at the next resampling, max(0, 1 - w_fast / w_slow)."""
-        if not self.config.recovers or self.log_w_slow is None or self.log_w_fast is None:
-            return 0.0
-        return max(0.0, 1.0 - float(np.exp(min(self.log_w_fast - self.log_w_slow, 0.0))))
+        """Augmented MCL's share of random particles at the next resampling (:class:`RecoveryRule`)."""
+        return self.recovery.injection_probability
 
     def kld_count(self, particles: np.ndarray) -> int:
         """Particles KLD-sampling wants for a cloud like ``particles`` (N, 3) (Fox 2003).
@@ -377,18 +361,33 @@ class ParticleFilter:
         wanted = (k - 1) / (2.0 * cfg.kld_epsilon) * (1.0 - a + np.sqrt(a) * cfg.kld_z) ** 3
         return int(np.clip(np.ceil(wanted), cfg.particles, cfg.max_particles))
 
+    def _inject(self, particles: np.ndarray) -> np.ndarray:
+        """Replace an ``injection_probability`` share of ``particles`` (M, 3) by random poses, in place.
+
+        Returns the indices replaced (a binomial count of them: each particle independently).
+        """
+        count = int(self.rng.binomial(len(particles), self.injection_probability))
+        if not count:
+            return np.zeros(0, dtype=np.intp)
+        replaced = self.rng.choice(len(particles), count, replace=False)
+        particles[replaced] = self.random_poses(count)
+        return replaced
+
     def resample(self) -> None:
         """Draw a new particle set with the configured resampler.
 
-        The count is KLD-sampling's (:meth:`kld_count` of a ``max_particles`` draw) when
-        ``initial_particles_factor`` exceeds 1; light clusters are topped up (:meth:`_keep_modes`,
-        the one case where the new weights are not all equal); then augmented MCL replaces a
-        ``injection_probability`` share of them by random poses and restarts its averages.
+        The count is KLD-sampling's when ``initial_particles_factor`` exceeds 1: :meth:`kld_count`
+        of a ``max_particles`` draw with augmented MCL's share injected, so that a lost filter
+        searches with up to ``max_particles`` (Fox 2003 counts the bins of the new sample, random
+        particles included). Light clusters are then topped up (:meth:`_keep_modes`, the one case
+        where the new weights are not all equal), and augmented MCL replaces an
+        ``injection_probability`` share of the drawn particles by random free-space poses.
         """
         cfg = self.config
         count = self.n
         if cfg.max_particles > cfg.particles:
             largest = self.particles[self._resample(self.weights, cfg.max_particles, self.rng)]
+            self._inject(largest)
             count = self.kld_count(largest)
         indices = self._resample(self.weights, count, self.rng)
         weights = None
@@ -396,15 +395,11 @@ class ParticleFilter:
             indices, weights = self._keep_modes(indices)
         count = len(indices)
         particles = self.particles[indices]
-        injected = self.rng.binomial(count, self.injection_probability)
-        if injected:
-            replaced = self.rng.choice(count, injected, replace=False)
-            particles[replaced] = self.random_poses(injected)
-            if weights is not None:  # a random particle weighs as much as an average one
-                weights[replaced] = 1.0 / count
-                weights /= weights.sum()
-            self.injected += injected
-            self.log_w_slow = self.log_w_fast = None
+        replaced = self._inject(particles)
+        if replaced.size and weights is not None:  # a random particle weighs as much as an average one
+            weights[replaced] = 1.0 / count
+            weights /= weights.sum()
+        self.injected += replaced.size
         self.particles = particles
         self.weights = np.full(count, 1.0 / count) if weights is None else weights
         self.resamples += 1

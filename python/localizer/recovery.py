@@ -1,0 +1,78 @@
+"""Augmented MCL's recovery rule (Probabilistic Robotics, table 8.3): when to inject random particles.
+
+The filter keeps a long-term and a short-term average of how well its particles explain the
+scans, ``w_slow += alpha_slow (w_avg - w_slow)`` and ``w_fast += alpha_fast (w_avg - w_fast)``,
+and replaces each resampled particle by a random free-space pose with probability
+``max(0, 1 - w_fast / w_slow)``: zero while the fit is steady, rising when the fit of the last
+few scans drops below the long-run level (a kidnapped or lost robot).
+
+The scale of ``w_avg``. The filter's weights are scan likelihoods, products of ``K`` beam
+likelihoods raised to the ``squash`` exponent, kept as logs. Their mean over particles moves by
+tens of nats from scan to scan on a robot that tracks perfectly (a scan of near walls fits
+better than one down a corridor), so a ratio of averages of it would inject on every turn, and
+how much would depend on ``K`` and the squash. ``w_avg`` here is therefore the *per-beam*
+likelihood of the particles' weighted mean: ``exp(log(mean scan likelihood) / (squash K))``,
+the geometric mean over beams of one reading's likelihood, as in AMCL, whose weights are sums
+over beams, not products. A kidnap lowers it as much with 30 beams as with 180.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class RecoveryRule:
+    """The two likelihood averages and the injection probability they give.
+
+    Parameters
+    ----------
+    alpha_slow, alpha_fast : float
+        Rates of the long- and short-term averages, per sensor update, in [0, 1]; the rule
+        injects only when ``0 < alpha_slow < alpha_fast``.
+
+    Attributes
+    ----------
+    w_slow, w_fast : float or None
+        The averages of the per-beam likelihood (1 / table cell), None before the first scan.
+    """
+
+    alpha_slow: float
+    alpha_fast: float
+    w_slow: float | None = None
+    w_fast: float | None = None
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the rule ever injects (both rates set, fast above slow)."""
+        return 0 < self.alpha_slow < self.alpha_fast
+
+    def observe(self, log_mean_likelihood: float, beams: int, squash: float) -> None:
+        """Move both averages toward one scan's per-beam likelihood.
+
+        Parameters
+        ----------
+        log_mean_likelihood : float
+            Log of the weighted mean over particles of the (squashed) scan likelihood.
+        beams : int
+            Readings the scan likelihood is a product of; a scan with none is ignored.
+        squash : float
+            The exponent on each beam's likelihood.
+        """
+        if beams <= 0 or not np.isfinite(log_mean_likelihood):
+            return
+        w_avg = float(np.exp(log_mean_likelihood / (squash * beams)))
+        if self.w_slow is None or self.w_fast is None:
+            self.w_slow = self.w_fast = w_avg
+            return
+        self.w_slow += self.alpha_slow * (w_avg - self.w_slow)
+        self.w_fast += self.alpha_fast * (w_avg - self.w_fast)
+
+    @property
+    def injection_probability(self) -> float:
+        """``max(0, 1 - w_fast / w_slow)``: the share of random particles at the next resampling."""
+        if not self.enabled or self.w_slow is None or self.w_fast is None:
+            return 0.0
+        return max(0.0, 1.0 - self.w_fast / self.w_slow)
