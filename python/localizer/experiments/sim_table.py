@@ -5,7 +5,7 @@ through the filter (:func:`localizer.replay.replay_log`, the loop of ``localizer
 tracking from a Gaussian initial pose and once globally from a uniform cloud, and evaluate the
 trajectory (:mod:`localizer.evaluate`): time to convergence, position and heading RMSE after it.
 
-    python -m localizer.experiments.sim_table [--maps basement wean] [--seeds 0 1 2] [--json rows.json]
+    python -m localizer.experiments.sim_table [--maps basement wean] [--seeds 0 1 2] [--json rows.json] [--jobs 2]
 
 Prints a Markdown table; each row says whether it meets :data:`THRESHOLDS`.
 """
@@ -13,10 +13,12 @@ Prints a Markdown table; each row says whether it meets :data:`THRESHOLDS`.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from localizer.evaluate import evaluate
+from localizer.logs import LaserLayout
 from localizer.maps import Map, load_map
 from localizer.replay import replay_log
 from localizer.run_config import RunConfig
@@ -40,28 +43,38 @@ MAPS = {
 THRESHOLDS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
 MODES = ("tracking", "global")
 #: Filter settings on top of the run defaults for every run, pinned so that the table can be
-#: reproduced whatever the defaults become: the sensor model and gates of the defaults the table
-#: was measured with, and a beam-model table that spans the whole 20 m ray-casting range (401
-#: cells of 5 cm; 201 cells of one map cell cover only 10 m on a 5 cm map, so a long corridor's
-#: far end tells the filter nothing and it drifts along the corridor).
+#: reproduced whatever the defaults become: the sensor model, gates and motion noise the table
+#: was measured with; 5000 particles, a global initialization with 10 times as many, shrunk by
+#: KLD-sampling; augmented MCL's recovery on. The ray-casting range and the beam-model table's
+#: span are the simulated laser's (:func:`laser_range_filter`).
 SIM_FILTER: dict[str, Any] = {
     "method": "rm",
+    "particles": 5000,
+    "initial_particles_factor": 10.0,
     "beams": 60,
     "sigma_hit": 8.0,
     "squash": 1 / 2.2,
     "update_min_d": 0.05,
     "update_min_a": 0.05,
-    "table_width": 401,
     "metres_per_cell": 0.05,
-    "max_range": 20.0,
-    "initial_particles_factor": 1.0,
     "odom_alpha1": 0.05,
     "odom_alpha2": 0.05,
     "odom_alpha3": 0.05,
     "odom_alpha4": 0.01,
+    "recovery_alpha_slow": 0.001,
+    "recovery_alpha_fast": 0.1,
 }
-#: ... and per mode: global localization over a whole map needs a dense initial cloud.
-MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"particles": 20_000, "beams": 30}}
+
+
+def laser_range_filter(laser: LaserLayout, metres_per_cell: float) -> dict[str, Any]:
+    """Filter settings that see as far as ``laser``: ``max_range`` its saturation range, and a
+    beam-model table of ``metres_per_cell`` cells that spans it (``z_max >= max_range``).
+
+    A shorter cap throws away what the far end of a corridor says about the position along it:
+    with 20 m on the basement's longer corridors the estimate slipped along them by decimetres
+    under "more" odometry noise.
+    """
+    return {"max_range": laser.max_range, "table_width": int(np.ceil(laser.max_range / metres_per_cell)) + 1}
 
 
 @dataclass(frozen=True)
@@ -103,7 +116,9 @@ def run_case(
     sim_config = SimulationConfig.with_noise(noise, duration=duration)
     sim = simulate(map, sim_config, seed=seed)
     sim.write(workdir)
-    overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {}), "seed": seed, "laser_offset": sim_config.laser.offset}
+    overrides = {**SIM_FILTER, **(filter_overrides or {})}
+    laser_range = laser_range_filter(sim_config.laser, overrides["metres_per_cell"])
+    overrides = {**laser_range, **overrides, "seed": seed, "laser_offset": sim_config.laser.offset}
     config = RunConfig().with_filter(**overrides)
     initial = None
     if mode == "tracking":
@@ -148,6 +163,21 @@ def markdown(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
+@functools.lru_cache(maxsize=None)
+def _map(path: Path) -> Map:
+    return load_map(path)
+
+
+def _row(data: Path, map_name: str, noise: str, seed: int, mode: str, duration: float, overrides: dict[str, Any]) -> Row:
+    """One row, in a worker process: its own map (cached per process) and scratch folder."""
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        row = run_case(_map(data / MAPS[map_name]), map_name, noise, seed, mode, duration=duration,
+                       filter_overrides=overrides, workdir=Path(tmp))
+    print(f"{row} {'ok' if row.passes else 'FAIL'} ({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
+    return row
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m localizer.experiments.sim_table", description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=Path("../shared/data"), help="the shared data folder")
@@ -157,28 +187,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each drive")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="filter parameters for every run")
+    parser.add_argument("--jobs", type=int, default=1, help="rows run in this many processes (each ray casts on one thread)")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     args = parser.parse_args(argv)
-    overrides = {}
+    overrides: dict[str, Any] = {"threads": 1} if args.jobs > 1 else {}
     for item in args.set:
         key, _, value = item.partition("=")
         overrides[key] = json.loads(value)
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for map_name in args.maps:
-            map = load_map(args.data / MAPS[map_name])
-            for noise in args.noise:
-                for seed in args.seeds:
-                    for mode in args.modes:
-                        start = time.perf_counter()
-                        row = run_case(map, map_name, noise, seed, mode, duration=args.duration,
-                                       filter_overrides=overrides, workdir=Path(tmp) / f"{map_name}-{noise}-{seed}")
-                        rows.append(row)
-                        print(f"{row} {'ok' if row.passes else 'FAIL'} ({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
-                        if args.json is not None:
-                            args.json.write_text(json.dumps([r.__dict__ | {"passes": r.passes} for r in rows], indent=1) + "\n")
-    print(markdown(rows))
-    return 0 if all(r.passes for r in rows) else 1
+    cases = [
+        (args.data, map_name, noise, seed, mode, args.duration, overrides)
+        for map_name in args.maps for noise in args.noise for seed in args.seeds for mode in args.modes
+    ]  # fmt: skip
+    rows: dict[int, Row] = {}
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        futures = {pool.submit(_row, *case): index for index, case in enumerate(cases)}
+        for future in as_completed(futures):
+            rows[futures[future]] = future.result()
+            if args.json is not None:
+                done = [rows[i] for i in sorted(rows)]
+                args.json.write_text(json.dumps([r.__dict__ | {"passes": r.passes} for r in done], indent=1) + "\n")
+    ordered = [rows[i] for i in sorted(rows)]
+    print(markdown(ordered))
+    return 0 if all(r.passes for r in ordered) else 1
 
 
 if __name__ == "__main__":
