@@ -13,22 +13,23 @@ Prints a Markdown table; each row says whether it meets :data:`THRESHOLDS`.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from localizer.evaluate import evaluate
+from localizer.evaluate import Evaluation, evaluate
+from localizer.experiments.parallel import cached_map, run_cases
+from localizer.filter import FilterConfig
 from localizer.logs import LaserLayout
-from localizer.maps import Map, load_map
-from localizer.replay import replay_log
+from localizer.maps import Map
+from localizer.replay import ReplayResult, ReplayStep, replay_log
 from localizer.run_config import RunConfig
 from localizer.simulate import NOISE_LEVELS, SimulationConfig, simulate
 from localizer.trajectory import read_tum
@@ -101,6 +102,36 @@ class Row:
         )
 
 
+def simulate_and_localize(
+    map: Map,
+    noise: str,
+    seed: int,
+    mode: str,
+    *,
+    duration: float = 60.0,
+    kidnap_at: float | None = None,
+    filter_overrides: dict[str, Any] | None = None,
+    on_scan: Callable[[ReplayStep], None] | None = None,
+    workdir: Path,
+) -> tuple[Evaluation, ReplayResult, FilterConfig]:
+    """Simulate one drive (teleported at ``kidnap_at`` s, if given), localize it in one mode
+    (``on_scan`` sees every step), and evaluate the trajectory against the ground truth."""
+    sim_config = SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at)
+    sim = simulate(map, sim_config, seed=seed)
+    sim.write(workdir)
+    overrides = {**SIM_FILTER, **(filter_overrides or {})}
+    laser_range = laser_range_filter(sim_config.laser, overrides["metres_per_cell"])
+    config = RunConfig().with_filter(**{**laser_range, **overrides, "seed": seed, "laser_offset": sim_config.laser.offset}).filter
+    initial = None
+    if mode == "tracking":
+        # Start from a pose drawn from the filter's own initial Gaussian around the truth.
+        sigma = np.array([config.init_sigma_xy, config.init_sigma_xy, config.init_sigma_theta])
+        initial = sim.scan_truth[0] + np.random.default_rng(seed).normal(0.0, sigma)
+    tum = workdir / f"{mode}.tum"
+    result = replay_log(map, workdir / "log.log", config, laser=sim_config.laser, initial_pose=initial, tum_path=tum, on_scan=on_scan)
+    return evaluate(*read_tum(workdir / "ground_truth.tum"), *read_tum(tum)), result, config
+
+
 def run_case(
     map: Map,
     map_name: str,
@@ -112,30 +143,18 @@ def run_case(
     filter_overrides: dict[str, Any] | None = None,
     workdir: Path,
 ) -> Row:
-    """Simulate one drive and localize it in one mode."""
-    sim_config = SimulationConfig.with_noise(noise, duration=duration)
-    sim = simulate(map, sim_config, seed=seed)
-    sim.write(workdir)
-    overrides = {**SIM_FILTER, **(filter_overrides or {})}
-    laser_range = laser_range_filter(sim_config.laser, overrides["metres_per_cell"])
-    overrides = {**laser_range, **overrides, "seed": seed, "laser_offset": sim_config.laser.offset}
-    config = RunConfig().with_filter(**overrides)
-    initial = None
-    if mode == "tracking":
-        # Start from a pose drawn from the filter's own initial Gaussian around the truth.
-        f = config.filter
-        sigma = np.array([f.init_sigma_xy, f.init_sigma_xy, f.init_sigma_theta])
-        initial = sim.scan_truth[0] + np.random.default_rng(seed).normal(0.0, sigma)
-    tum = workdir / f"{mode}.tum"
-    result = replay_log(map, workdir / "log.log", config.filter, laser=sim_config.laser, initial_pose=initial, tum_path=tum)
-    metrics = evaluate(*read_tum(workdir / "ground_truth.tum"), *read_tum(tum)).metrics()
+    """One row of the table: a drive localized in one mode."""
+    evaluation, result, config = simulate_and_localize(
+        map, noise, seed, mode, duration=duration, filter_overrides=filter_overrides, workdir=workdir
+    )
+    metrics = evaluation.metrics()
     after = metrics["after_convergence"]
     return Row(
         map=map_name,
         noise=noise,
         seed=seed,
         mode=mode,
-        particles=config.filter.particles,
+        particles=config.particles,
         converged=metrics["convergence"]["converged"],
         convergence_s=metrics["convergence"]["time_s"],
         position_rmse_m=after["ate_position_m"]["rmse"],
@@ -163,16 +182,11 @@ def markdown(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-@functools.lru_cache(maxsize=None)
-def _map(path: Path) -> Map:
-    return load_map(path)
-
-
 def _row(data: Path, map_name: str, noise: str, seed: int, mode: str, duration: float, overrides: dict[str, Any]) -> Row:
-    """One row, in a worker process: its own map (cached per process) and scratch folder."""
+    """One row, in a worker process."""
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        row = run_case(_map(data / MAPS[map_name]), map_name, noise, seed, mode, duration=duration,
+        row = run_case(cached_map(data / MAPS[map_name]), map_name, noise, seed, mode, duration=duration,
                        filter_overrides=overrides, workdir=Path(tmp))
     print(f"{row} {'ok' if row.passes else 'FAIL'} ({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
     return row
@@ -198,15 +212,12 @@ def main(argv: list[str] | None = None) -> int:
         (args.data, map_name, noise, seed, mode, args.duration, overrides)
         for map_name in args.maps for noise in args.noise for seed in args.seeds for mode in args.modes
     ]  # fmt: skip
-    rows: dict[int, Row] = {}
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        futures = {pool.submit(_row, *case): index for index, case in enumerate(cases)}
-        for future in as_completed(futures):
-            rows[futures[future]] = future.result()
-            if args.json is not None:
-                done = [rows[i] for i in sorted(rows)]
-                args.json.write_text(json.dumps([r.__dict__ | {"passes": r.passes} for r in done], indent=1) + "\n")
-    ordered = [rows[i] for i in sorted(rows)]
+
+    def save(rows: list[Row]) -> None:
+        if args.json is not None:
+            args.json.write_text(json.dumps([r.__dict__ | {"passes": r.passes} for r in rows], indent=1) + "\n")
+
+    ordered = run_cases(_row, cases, args.jobs, save)
     print(markdown(ordered))
     return 0 if all(r.passes for r in ordered) else 1
 
