@@ -7,13 +7,19 @@ and replaces each resampled particle by a random free-space pose with probabilit
 few scans drops below the long-run level (a kidnapped or lost robot).
 
 The scale of ``w_avg``. The filter's weights are scan likelihoods, products of ``K`` beam
-likelihoods raised to the ``squash`` exponent, kept as logs. Their mean over particles moves by
-tens of nats from scan to scan on a robot that tracks perfectly (a scan of near walls fits
-better than one down a corridor), so a ratio of averages of it would inject on every turn, and
-how much would depend on ``K`` and the squash. ``w_avg`` here is therefore the *per-beam*
-likelihood of the particles' weighted mean: ``exp(log(mean scan likelihood) / (squash K))``,
-the geometric mean over beams of one reading's likelihood, as in AMCL, whose weights are sums
-over beams, not products. A kidnap lowers it as much with 30 beams as with 180.
+likelihoods raised to the ``squash`` exponent, kept as logs. Their mean over particles swings by
+a factor e^10 from scan to scan on a robot that tracks to 2 cm (on a simulated Wean drive, 60
+beams, squash 1/2.2: log mean -86 to -98 within 15 s; a scan of near walls fits better than one
+down a corridor), so a ratio of averages of it would inject on almost every scan, and how much
+would depend on ``K`` and the squash. ``w_avg`` here is therefore the *per-beam* likelihood of
+the particles' weighted mean, ``exp(log(mean scan likelihood) / (squash K))``: the geometric
+mean over beams of one reading's likelihood (1 / table cell), as in AMCL, whose weights are sums
+over beams, not products. On that drive it is e^-3.2 to e^-3.5 while tracking and e^-3.6 to
+e^-4.7 after a kidnap, whatever ``K`` and the squash.
+
+Both averages start at the first scan's value (the book starts them at 0, which keeps
+``w_slow`` below the tracking level for ~1 / ``alpha_slow`` updates), and are not reset after an
+injection (AMCL resets them, which stops the search after one try if that try fails).
 """
 
 from __future__ import annotations

@@ -45,8 +45,8 @@ THRESHOLDS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
 MODES = ("tracking", "global")
 #: Filter settings on top of the run defaults for every run, pinned so that the table can be
 #: reproduced whatever the defaults become: the sensor model, gates and motion noise the table
-#: was measured with; 5000 particles, a global initialization with 10 times as many, shrunk by
-#: KLD-sampling; augmented MCL's recovery on. The ray-casting range and the beam-model table's
+#: was measured with; 5000 particles, KLD-sampling up to 10 times as many; augmented MCL's
+#: recovery on. The ray-casting range and the beam-model table's
 #: span are the simulated laser's (:func:`laser_range_filter`).
 SIM_FILTER: dict[str, Any] = {
     "method": "rm",
@@ -65,6 +65,12 @@ SIM_FILTER: dict[str, Any] = {
     "recovery_alpha_slow": 0.001,
     "recovery_alpha_fast": 0.1,
 }
+#: ... and per mode. After a global initialization the cloud collapses onto the descendants of
+#: the few initial particles nearest the truth, and its offset from the truth (10-20 cm along a
+#: corridor) fades only as fast as the motion noise diffuses it (5-7 s at 5 cm gates): the
+#: denser the initial cloud, the smaller that offset. KLD-sampling shrinks it to 5000 at the
+#: first resampling, so the density costs one update.
+MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"initial_particles_factor": 40.0}}
 
 
 def laser_range_filter(laser: LaserLayout, metres_per_cell: float) -> dict[str, Any]:
@@ -89,6 +95,7 @@ class Row:
     convergence_s: float | None
     position_rmse_m: float | None
     heading_rmse_deg: float | None
+    injected: int
     wall_s: float
 
     @property
@@ -119,7 +126,7 @@ def simulate_and_localize(
     sim_config = SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at)
     sim = simulate(map, sim_config, seed=seed)
     sim.write(workdir)
-    overrides = {**SIM_FILTER, **(filter_overrides or {})}
+    overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {})}
     laser_range = laser_range_filter(sim_config.laser, overrides["metres_per_cell"])
     config = RunConfig().with_filter(**{**laser_range, **overrides, "seed": seed, "laser_offset": sim_config.laser.offset}).filter
     initial = None
@@ -144,8 +151,13 @@ def run_case(
     workdir: Path,
 ) -> Row:
     """One row of the table: a drive localized in one mode."""
+    injected = [0]
+
+    def watch(step: ReplayStep) -> None:
+        injected[0] = step.filter.injected
+
     evaluation, result, config = simulate_and_localize(
-        map, noise, seed, mode, duration=duration, filter_overrides=filter_overrides, workdir=workdir
+        map, noise, seed, mode, duration=duration, filter_overrides=filter_overrides, on_scan=watch, workdir=workdir
     )
     metrics = evaluation.metrics()
     after = metrics["after_convergence"]
@@ -159,6 +171,7 @@ def run_case(
         convergence_s=metrics["convergence"]["time_s"],
         position_rmse_m=after["ate_position_m"]["rmse"],
         heading_rmse_deg=after["ate_heading_deg"]["rmse"],
+        injected=injected[0],
         wall_s=result.wall_seconds,
     )
 
@@ -170,13 +183,13 @@ def markdown(rows: list[Row]) -> str:
         return "-" if value is None else f"{value * scale:.{digits}f}"
 
     lines = [
-        "| map | noise | seed | mode | particles | converged after s | position RMSE cm | heading RMSE deg | wall s | meets target |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| map | noise | seed | mode | particles | converged after s | position RMSE cm | heading RMSE deg | injected | wall s | meets target |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r.map} | {r.noise} | {r.seed} | {r.mode} | {r.particles} | {num(r.convergence_s)} | "
-            f"{num(r.position_rmse_m, 100)} | {num(r.heading_rmse_deg, digits=2)} | {r.wall_s:.0f} | "
+            f"{num(r.position_rmse_m, 100)} | {num(r.heading_rmse_deg, digits=2)} | {r.injected} | {r.wall_s:.0f} | "
             f"{'yes' if r.passes else 'NO'} |"
         )
     return "\n".join(lines)
