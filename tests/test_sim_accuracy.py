@@ -1,7 +1,8 @@
-"""Issue 6's accuracy targets on the Wean map: the filter against simulated ground truth.
+"""Issue 6's accuracy targets: the filter against simulated ground truth.
 
 The whole table (both maps, 3 seeds, both modes) is `python -m localizer.experiments.sim_table`;
-this is its lean slice for CI: one drive per noise level, tracking, plus one global run.
+this is its lean slice for CI: on Wean one drive per noise level, tracking, plus one global run;
+on the basement the drive whose estimate slipped along a corridor longer than a 20 m range cap.
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from localizer.experiments.sim_table import MAPS, THRESHOLDS, run_case
-from localizer.maps import load_map
+from localizer.maps import Map, load_map
 
 from maps_for_tests import DATA
 
@@ -17,16 +18,24 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def wean():
-    return load_map(DATA / MAPS["wean"])
+def maps() -> dict[str, Map]:
+    return {}
 
 
 @pytest.mark.parametrize(
-    "noise, seed, mode, duration",
-    [("none", 0, "tracking", 30.0), ("some", 1, "tracking", 30.0), ("more", 2, "tracking", 30.0), ("some", 1, "global", 60.0)],
+    "map_name, noise, seed, mode, duration",
+    [
+        ("wean", "none", 0, "tracking", 30.0),
+        ("wean", "some", 1, "tracking", 30.0),
+        ("wean", "more", 2, "tracking", 30.0),
+        ("wean", "some", 1, "global", 60.0),
+        ("basement", "more", 2, "tracking", 60.0),
+    ],
 )
-def test_error_after_convergence_meets_the_target(wean, tmp_path, noise, seed, mode, duration):
-    row = run_case(wean, "wean", noise, seed, mode, duration=duration, workdir=tmp_path)
+def test_error_after_convergence_meets_the_target(maps, tmp_path, map_name, noise, seed, mode, duration):
+    if map_name not in maps:
+        maps[map_name] = load_map(DATA / MAPS[map_name])
+    row = run_case(maps[map_name], map_name, noise, seed, mode, duration=duration, workdir=tmp_path)
     position, heading = THRESHOLDS[noise]
     assert row.converged
     assert row.position_rmse_m < position
