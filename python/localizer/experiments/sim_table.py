@@ -46,7 +46,7 @@ MODES = ("tracking", "global")
 #: Filter settings on top of the run defaults for every run, pinned so that the table can be
 #: reproduced whatever the defaults become: the sensor model, gates and motion noise the table
 #: was measured with; 5000 particles, KLD-sampling up to 10 times as many; augmented MCL's
-#: recovery on. The ray-casting range and the beam-model table's
+#: recovery on; no clusters kept alive (``keep_modes`` came later, chosen on the Wean logs). The ray-casting range and the beam-model table's
 #: span are the simulated laser's (:func:`laser_range_filter`).
 SIM_FILTER: dict[str, Any] = {
     "method": "rm",
@@ -64,6 +64,7 @@ SIM_FILTER: dict[str, Any] = {
     "odom_alpha4": 0.01,
     "recovery_alpha_slow": 0.001,
     "recovery_alpha_fast": 0.1,
+    "keep_modes": 0,
 }
 #: ... and per mode. After a global initialization the cloud collapses onto the descendants of
 #: the few initial particles nearest the truth, and its offset from the truth (10-20 cm along a
