@@ -386,8 +386,12 @@ class ParticleFilter:
         cfg = self.config
         count = self.n
         if cfg.max_particles > cfg.particles:
-            largest = self.particles[self._resample(self.weights, cfg.max_particles, self.rng)]
-            self._inject(largest)
+            picked = self._resample(self.weights, cfg.max_particles, self.rng)
+            if self.injection_probability > 0:
+                largest = self.particles[picked]
+                self._inject(largest)
+            else:  # the bins a draw fills are those of the particles it picked: each one once will do
+                largest = self.particles[np.flatnonzero(np.bincount(picked, minlength=self.n))]
             count = self.kld_count(largest)
         indices = self._resample(self.weights, count, self.rng)
         weights = None
@@ -410,10 +414,10 @@ class ParticleFilter:
         Of the ``keep_modes`` heaviest clusters (:func:`cluster_labels`) within
         ``mode_log_floor`` of the heaviest in log weight, each gets at least ``mode_particles``
         particles (at most ``particles / keep_modes``: the kept clusters together never take more
-        than the configured count), drawn from its own members; every cluster's particles then share its weight
-        equally, so the cloud still represents the same distribution (importance weights) while a
-        hypothesis the recent scans disfavour survives until later scans decide (clustered
-        particle filtering, Milstein et al. 2002). Returns the indices and their normalized
+        than the configured count), drawn from its own members; every cluster's particles then
+        share its weight equally, so the cloud still represents the same distribution (importance
+        weights) while a hypothesis the recent scans disfavour survives until later scans decide
+        (clustered particle filtering, Milstein et al. 2002). Returns the indices and their normalized
         weights, or the indices and None (uniform) when nothing was added.
         """
         cfg = self.config
