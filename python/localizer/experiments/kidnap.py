@@ -25,7 +25,7 @@ import numpy as np
 
 from localizer.evaluate import CONVERGENCE_THRESHOLD
 from localizer.experiments.parallel import cached_map, run_cases
-from localizer.experiments.sim_table import MAPS, simulate_and_localize
+from localizer.experiments.sim_table import MAPS, num, simulate_and_localize
 from localizer.maps import Map
 from localizer.replay import ReplayStep
 from localizer.simulate import NOISE_LEVELS
@@ -121,10 +121,6 @@ def run_kidnap(
 
 def markdown(rows: list[KidnapRow]) -> str:
     """The rows as a Markdown table."""
-
-    def num(value: float | None, scale: float = 1.0, digits: int = 1) -> str:
-        return "-" if value is None else f"{value * scale:.{digits}f}"
-
     lines = [
         (
             "| map | noise | seed | recovery | error before kidnap cm | moved m | recovered | time to recover s "

@@ -177,12 +177,13 @@ def run_case(
     )
 
 
+def num(value: float | None, scale: float = 1.0, digits: int = 1) -> str:
+    """A table cell: ``value * scale`` to ``digits`` decimals, "-" for None."""
+    return "-" if value is None else f"{value * scale:.{digits}f}"
+
+
 def markdown(rows: list[Row]) -> str:
     """The rows as a Markdown table."""
-
-    def num(value: float | None, scale: float = 1.0, digits: int = 1) -> str:
-        return "-" if value is None else f"{value * scale:.{digits}f}"
-
     lines = [
         "| map | noise | seed | mode | particles | converged after s | position RMSE cm | heading RMSE deg | injected | wall s | meets target |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
