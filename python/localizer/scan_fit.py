@@ -155,6 +155,17 @@ class ScanFit:
         )
         return ranges[hit][None, :] - cast, hit
 
+    def _around(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        """``reading - cast`` (G, K') of a scan from the poses ``pose (+) offset``, offsets ``grid`` (G, 3)."""
+        candidates = compose(np.asarray(pose, dtype=float)[None, :], grid)
+        return self._residuals(candidates, np.asarray(ranges, float), np.asarray(angles, float))[0]
+
+    def _shares(self, residuals: np.ndarray) -> np.ndarray:
+        """Share (P,) of each row of ``residuals`` (P, K') within the tolerance; 0 for no beams."""
+        if residuals.shape[1] == 0:
+            return np.zeros(len(residuals))
+        return np.mean(np.abs(residuals) <= self.tolerance, axis=1)
+
     def agreement(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray) -> float:
         """Share of the scan's non-saturated beams within the tolerance of the range cast from ``pose``.
 
@@ -165,15 +176,12 @@ class ScanFit:
         ranges, angles : array_like, shape (K,)
             Readings (metres) and beam angles relative to the laser heading (radians).
         """
-        residuals, hit = self._residuals(np.asarray(pose, dtype=float)[None, :], np.asarray(ranges, float), np.asarray(angles, float))
-        return float(np.mean(np.abs(residuals[0]) <= self.tolerance)) if hit.any() else 0.0
+        return float(self._shares(self._around(pose, ranges, angles, np.zeros((1, 3))))[0])
 
     def best_agreement(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray, grid: np.ndarray) -> float:
         """The highest :meth:`agreement` of any pose ``pose (+) offset`` for the offsets ``grid`` (G, 3):
         what the map allows a scan near ``pose``, whatever the estimate."""
-        candidates = compose(np.asarray(pose, dtype=float)[None, :], grid)
-        residuals, hit = self._residuals(candidates, np.asarray(ranges, float), np.asarray(angles, float))
-        return float(np.max(np.mean(np.abs(residuals) <= self.tolerance, axis=1))) if hit.any() else 0.0
+        return float(self._shares(self._around(pose, ranges, angles, grid)).max())
 
     def best_nearby(self, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray,
                     grid: np.ndarray) -> np.ndarray:
@@ -181,9 +189,8 @@ class ScanFit:
 
         Ties go to the offset nearest to zero, so a flat cost keeps the estimate.
         """
-        candidates = compose(np.asarray(pose, dtype=float)[None, :], grid)
-        residuals, hit = self._residuals(candidates, np.asarray(ranges, float), np.asarray(angles, float))
-        if not hit.any():
+        residuals = self._around(pose, ranges, angles, grid)
+        if residuals.shape[1] == 0:
             return np.zeros(3)
         cost = np.minimum(np.abs(residuals), self.tolerance) ** 2
         total = cost.mean(axis=1)
@@ -219,11 +226,8 @@ class ScanFit:
         near = np.concatenate([r[np.abs(r) <= self.residual_window] for r in residuals] + [np.empty(0)])
         offset = float(np.median(near)) if near.size else 0.0
 
-        def share(r: np.ndarray, shift: float) -> float:
-            return float(np.mean(np.abs(r - shift) <= self.tolerance)) if r.size else 0.0
-
-        agreement = np.array([share(r, 0.0) for r in residuals])
-        corrected = np.array([share(r, offset) for r in residuals])
+        agreement = np.array([self._shares(r[None, :])[0] for r in residuals])
+        corrected = np.array([self._shares(r[None, :] - offset)[0] for r in residuals])
         searched = scans[:: max(1, search_every)]
         offsets = np.array([self.best_nearby(poses[i], ranges[i], angles, grid) for i in searched]).reshape(-1, 3)
         corrected_offsets = np.array(
