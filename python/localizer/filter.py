@@ -331,8 +331,9 @@ class ParticleFilter:
             weights = np.exp(log_w - best)
             total = weights.sum()
             self.weights = weights / total
-            observed, _ = self.sensor_model.select(ranges, angles)
-            self.recovery.observe(best + np.log(total), int(np.isfinite(observed).sum()), self.config.squash)
+            if self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
+                observed, _ = self.sensor_model.select(ranges, angles)
+                self.recovery.observe(best + np.log(total), int(np.isfinite(observed).sum()), self.config.squash)
         self.ess = effective_sample_size(self.weights)
         if should_resample(self.ess, self.n, self.config.resample_threshold):
             self.resample()
@@ -417,8 +418,8 @@ class ParticleFilter:
         than the configured count), drawn from its own members; every cluster's particles then
         share its weight equally, so the cloud still represents the same distribution (importance
         weights) while a hypothesis the recent scans disfavour survives until later scans decide
-        (clustered particle filtering, Milstein et al. 2002). Returns the indices and their normalized
-        weights, or the indices and None (uniform) when nothing was added.
+        (clustered particle filtering, Milstein et al. 2002). Returns the indices and their
+        normalized weights, or the indices and None (uniform) when nothing was added.
         """
         cfg = self.config
         labels = cluster_labels(self.particles, cfg.cluster_xy, cfg.cluster_theta)
