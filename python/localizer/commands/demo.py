@@ -24,10 +24,10 @@ DURATION = 60.0
 NOISE = "some"
 #: Filter settings of the demo on top of the run defaults. Global localization on a whole floor
 #: needs a dense initial cloud: 5000 particles with a 10x initial cloud that KLD-sampling
-#: shrinks once the robot is found (enough on this floor; the Wean logs' defaults use 40x). The giant lookup table (built in a second or two
-#: here), few beams and an update every 40 cm (or 0.3 rad) keep it to seconds. The sensor table of
-#: one map cell per table cell, sigma_hit and the 20 m range are pinned: the demo was tuned with
-#: them, whatever the run defaults become.
+#: shrinks once the robot is found (enough on this floor; the Wean logs' defaults use 40x). The
+#: giant lookup table (built in a second or two here), few beams and an update every 40 cm (or
+#: 0.3 rad) keep it to seconds. The sensor table of one map cell per table cell, sigma_hit and the
+#: 20 m range are pinned: the demo was tuned with them, whatever the run defaults become.
 DEMO_FILTER = {
     "particles": 5000,
     "initial_particles_factor": 10.0,

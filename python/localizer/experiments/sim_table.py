@@ -46,8 +46,9 @@ MODES = ("tracking", "global")
 #: Filter settings on top of the run defaults for every run, pinned so that the table can be
 #: reproduced whatever the defaults become: the sensor model, gates and motion noise the table
 #: was measured with; 5000 particles, KLD-sampling up to 10 times as many; augmented MCL's
-#: recovery on; no clusters kept alive (``keep_modes`` came later, chosen on the Wean logs). The ray-casting range and the beam-model table's
-#: span are the simulated laser's (:func:`laser_range_filter`).
+#: recovery on; no clusters kept alive (``keep_modes`` came later, chosen on the Wean logs). The
+#: ray-casting range and the beam-model table's span are the simulated laser's
+#: (:func:`laser_range_filter`).
 SIM_FILTER: dict[str, Any] = {
     "method": "rm",
     "particles": 5000,
