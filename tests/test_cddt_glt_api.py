@@ -64,6 +64,20 @@ def test_non_finite_and_far_queries(make):
 
 
 @pytest.mark.parametrize("make", [m for _, m in FAST], ids=IDS)
+@pytest.mark.parametrize("n", [1, 63, 64, 65, 127, 129, 300])
+def test_batches_of_any_length_answer_as_single_calls(make, n):
+    """Batches are cast a block of 64 queries at a time (two blocks in flight for the lookup
+    table): every length around the block, with invalid and outside queries mixed in."""
+    grid = wall_grid()
+    m = make(grid, 5.0)
+    rng = np.random.default_rng(n)
+    poses = random_poses(grid, n, rng, margin=0.5)
+    poses[rng.random(n) < 0.1, rng.integers(0, 3)] = np.nan
+    single = np.array([m.calc_range(*p) for p in poses], np.float32)
+    np.testing.assert_array_equal(m.calc_range_many(poses, threads=1), single)
+
+
+@pytest.mark.parametrize("make", [m for _, m in FAST], ids=IDS)
 def test_results_do_not_depend_on_the_thread_count(make):
     grid = image_grid(CDDT_MAPS / "synthetic.map.png", 0.05)
     m = make(grid, 25.0)

@@ -81,6 +81,16 @@ struct has_steps : std::false_type {};
 template <class M>
 struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
 
+/// Stepped methods whose every query finishes in its first step (one lookup) say
+/// `static constexpr bool kOneStep = true;` and declare `void prefetch(const State&) const`,
+/// which asks for the memory that step reads: a batch then begins a whole block of queries,
+/// prefetches their lookups while it begins the next block, and only then steps them, so many
+/// cache and TLB misses overlap the arithmetic instead of kLanes at a time.
+template <class M, class = void>
+struct one_step : std::false_type {};
+template <class M>
+struct one_step<M, std::void_t<decltype(M::kOneStep)>> : std::bool_constant<M::kOneStep> {};
+
 /// Methods whose beams from one start point share work declare `Fan`,
 ///   Fan fan(double x, double y) const;  // a start point in the closed grid rectangle
 ///   template <class Hit>
@@ -108,12 +118,14 @@ Metres metres_of(const M& m) {
 
 /// Rays walked side by side by a stepped method; four measured best on ray marching.
 constexpr int kLanes = 4;
+/// Queries prepared at a time by a stepped method.
+constexpr std::size_t kBlock = 64;
 
 /// Casts the queries query_at(0), ..., query_at(n - 1) (asked for in that order) and calls
 /// sink(i, range_metres) for each, NaN for an invalid query. With `Lanes` (a method with
-/// steps), kLanes rays are walked interleaved: a walk waits on a memory load every step, and
-/// independent walks side by side let the processor overlap those waits. Each result is the
-/// same as a lone cast's.
+/// steps), walks wait on memory loads, so independent walks go side by side and the processor
+/// overlaps those waits: a one-step method begins a block of queries, then steps them; others
+/// walk kLanes rays interleaved. Each result is the same as a lone cast's.
 template <bool Lanes, class M, class QueryAt, class Sink>
 void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
   const Metres metres = metres_of(m);
@@ -129,6 +141,43 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
       const GridQuery q = query_at(i);
       if (!settle(i, q)) finish(i, q.t0, m.cast(q.ray, q.limit));
     }
+  } else if constexpr (one_step<M>::value) {
+    // Two blocks in flight: while one block's queries are prepared, the other's lookups are
+    // prefetched, one per query prepared, then read. Prefetches interleaved with the
+    // arithmetic measured 15% faster than issued by `begin` or in a loop of their own.
+    struct Block {
+      typename M::State state[kBlock];
+      double t0[kBlock];
+      std::size_t index[kBlock];
+      std::size_t count = 0;
+    } blocks[2];
+    const auto read = [&](const Block& blk) {
+      for (std::size_t c = 0; c < blk.count; ++c) {
+        double hit;
+        typename M::State st = blk.state[c];
+        m.step(st, hit);
+        finish(blk.index[c], blk.t0[c], hit);
+      }
+    };
+    int cur = 0;
+    for (std::size_t b = 0; b < n; b += kBlock, cur ^= 1) {
+      Block& blk = blocks[cur];
+      const Block& prev = blocks[cur ^ 1];
+      blk.count = 0;
+      for (std::size_t i = b, c = 0; i < std::min(n, b + kBlock); ++i, ++c) {
+        if (c < prev.count) m.prefetch(prev.state[c]);
+        const GridQuery q = query_at(i);  // a local, not a block entry: it stays in registers
+        if (settle(i, q)) continue;
+        blk.state[blk.count] = m.begin(q.ray, q.limit);
+        blk.t0[blk.count] = q.t0;
+        blk.index[blk.count++] = i;
+      }
+      for (std::size_t c = std::min(n - b, kBlock); c < prev.count; ++c) m.prefetch(prev.state[c]);
+      read(prev);
+    }
+    Block& last = blocks[cur ^ 1];
+    for (std::size_t c = 0; c < last.count; ++c) m.prefetch(last.state[c]);
+    read(last);
   } else {
     struct Lane {
       typename M::State state;
@@ -136,7 +185,6 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
       std::size_t i;
     };
     // Queries are prepared a block at a time, then walked kLanes at a time.
-    constexpr std::size_t kBlock = 64;
     GridQuery block[kBlock];
     std::size_t index[kBlock];
     for (std::size_t b = 0; b < n; b += kBlock) {

@@ -24,6 +24,7 @@ namespace rangelib {
 class GiantLUT : public Method {
  public:
   static constexpr bool kUsesDirection = false;  ///< start and heading suffice (batch.hpp)
+  static constexpr bool kOneStep = true;         ///< a query is one lookup (batch.hpp)
   static constexpr std::uint16_t kBeyond = 0xffff;
   static constexpr std::size_t kDefaultMaxBytes = std::size_t(4) << 30;
 
@@ -62,12 +63,12 @@ class GiantLUT : public Method {
   State begin(const Ray& ray, double /*limit*/) const {
     const Fan f = cell(ray.x, ray.y);
     const int k = bins_.nearest(ray.theta);
-    __builtin_prefetch(f.bins + k);
     return {f.bins + k, ahead(f, heading_[k])};
   }
 
+  static void prefetch(const State& st) { __builtin_prefetch(st.entry); }
   bool step(State& st, double& hit) const {
-    hit = decode(*st.entry, st.ahead, inv_scale_);
+    hit = decode_unbranched(*st.entry, st.ahead, inv_scale_);
     return true;
   }
 
@@ -107,11 +108,17 @@ class GiantLUT : public Method {
   }
   /// The offset of the start point from its cell's centre along heading h.
   static double ahead(const Fan& f, const Heading& h) { return f.ox * h.cos + f.oy * h.sin; }
-  /// The range in cells from an entry, with inv_scale = 1 / scale(). The compiler branches on
-  /// the two special values; a branch-free form (scaling by a factor looked up from them)
-  /// measured 8% slower on fans, whose neighbouring beams mostly agree.
+  /// The range in cells from an entry, with inv_scale = 1 / scale(). Along a fan neighbouring
+  /// beams mostly agree, and branching on the two special values measured 8% faster than
+  /// decode_unbranched.
   static double decode(std::uint16_t v, double ahead, double inv_scale) {
     return v == 0 ? 0.0 : v == kBeyond ? kNoHit : std::max(0.0, v * inv_scale - ahead);
+  }
+  /// decode without a branch, for random queries: ~40% of them are beyond range, and a branch
+  /// mispredicted on a loaded entry also throws away the prefetches issued after it (20% faster).
+  static double decode_unbranched(std::uint16_t v, double ahead, double inv_scale) {
+    const double range[2] = {std::max(0.0, v * inv_scale - ahead) * (v != 0), kNoHit};
+    return range[v == kBeyond];
   }
 
   GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
