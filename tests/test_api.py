@@ -107,6 +107,8 @@ def test_dtypes_and_out(method, basement):
         (lambda m: m.eval_sensor_model(np.zeros((4, 3)), np.zeros(3), np.zeros(2), np.ones((5, 5))), ValueError, "observed"),
         (lambda m: m.eval_sensor_model(np.zeros((4, 3)), np.zeros(3), np.zeros(3), np.ones((5, 4))), ValueError, "table"),
         (lambda m: m.eval_sensor_model(np.zeros((4, 3)), np.zeros(3), np.zeros(3), -np.ones((5, 5))), ValueError, "table"),
+        (lambda m: m.eval_sensor_model(np.zeros((4, 3)), np.zeros(3), np.zeros(3), np.full((5, 5), np.nan)), ValueError, "table"),
+        (lambda m: m.eval_sensor_model(np.zeros((4, 3)), np.zeros(3), np.zeros(3), "table"), TypeError, "table"),
         (lambda m: m.eval_sensor_model(np.zeros((4, 3)), np.zeros(3), np.zeros(3), np.ones((5, 5)), squash=0), ValueError, "squash"),
         (lambda m: m.eval_sensor_model(np.zeros((4, 3)), np.zeros(3), np.zeros(3), np.ones((5, 5)), metres_per_cell=-1), ValueError, "metres_per_cell"),
     ],
@@ -114,6 +116,28 @@ def test_dtypes_and_out(method, basement):
 def test_bad_arguments_name_the_argument(method, call, error, name):
     with pytest.raises(error, match=name):
         call(method)
+
+
+@pytest.mark.parametrize(
+    "table, error",
+    [(np.ones((5, 4)), ValueError), (np.ones((0, 0)), ValueError), (np.ones(5), ValueError),
+     (-np.ones((3, 3)), ValueError), (np.full((3, 3), np.inf), ValueError), ("table", TypeError)],
+)
+def test_a_sensor_table_refuses_what_is_not_a_table_of_likelihoods(table, error):
+    with pytest.raises(error, match="table"):
+        rangelib.SensorTable(table)
+
+
+def test_a_sensor_table_keeps_no_reference_to_its_array(method):
+    """It copies (as logs) what it is given: changing the array afterwards changes nothing."""
+    table = np.random.default_rng(3).uniform(0.1, 1.0, (30, 30))
+    prepared = rangelib.SensorTable(table)
+    assert prepared.size == 30
+    poses, angles, observed = np.array([[10.0, 10.0, 0.3]]), np.linspace(-1, 1, 5), np.full(5, 0.6)
+    before = method.eval_sensor_model(poses, angles, observed, prepared, log=True)
+    table[:] = 1.0
+    np.testing.assert_array_equal(method.eval_sensor_model(poses, angles, observed, prepared, log=True), before)
+    assert method.eval_sensor_model(poses, angles, observed, table, log=True)[0] == 0.0
 
 
 def test_extreme_queries_never_crash(method):

@@ -54,6 +54,9 @@ def test_fused_kernel_equals_repeat_angles_plus_table_lookup(name, log):
         got = method.eval_sensor_model(poses, angles, observed, table, metres_per_cell=mpc,
                                        sensor_offset=offset, squash=squash, log=log)
         want = numpy_model(method, poses, angles, observed, table, mpc, offset, squash, log)
+        prepared = method.eval_sensor_model(poses, angles, observed, rangelib.SensorTable(table),
+                                            metres_per_cell=mpc, sensor_offset=offset, squash=squash, log=log)
+        np.testing.assert_array_equal(prepared, got)  # the same logs, summed in the same order
         if offset == (0.0, 0.0, 0.0):
             np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 if not log else 1e-9)
         else:

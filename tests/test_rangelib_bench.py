@@ -1,20 +1,23 @@
 """The benchmark harness runs end to end on a small map and reports every method."""
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from rangelib import bench
 
 
-def test_bench_prints_one_row_per_method_with_accuracy(tmp_path, capsys):
+@pytest.mark.parametrize("sensor_table", ["prepared", "array"])
+def test_bench_prints_one_row_per_method_with_accuracy(tmp_path, capsys, sensor_table):
     img = np.full((60, 80), 255, np.uint8)
     img[10:50, 30:33] = 0  # a wall
     img[5, :] = 0
     path = tmp_path / "map.png"
     Image.fromarray(img).save(path)
     assert bench.main(["--map", str(path), "--queries", "2000", "--runs", "1", "--theta-bins", "36",
-                       "--max-range-cells", "50"]) == 0
+                       "--max-range-cells", "50", "--sensor-table", sensor_table]) == 0
     out = capsys.readouterr().out
+    assert f"{sensor_table} sensor table" in out
     rows = [line for line in out.splitlines() if line.startswith("| ") and not line.startswith("| method")]
     assert [r.split("|")[1].strip() for r in rows] == ["BL", "RM", "CDDT", "PCDDT", "GLT"]
     for row in rows[1:]:

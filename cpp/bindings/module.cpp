@@ -4,6 +4,7 @@
 #include "rangelib/cddt.hpp"
 #include "rangelib/giant_lut.hpp"
 #include "rangelib/ray_marching.hpp"
+#include "rangelib/sensor_table.hpp"
 #include "rangelib/structure_file.hpp"
 
 #include <pybind11/numpy.h>
@@ -53,6 +54,14 @@ DoubleArray vector_array(const py::handle& obj, const char* name) {
   DoubleArray a = real_array(obj, name);
   if (a.ndim() != 1)
     throw py::value_error(std::string(name) + " must have shape (K,), got " + shape_of(a));
+  return a;
+}
+
+/// A sensor-model table as a square, non-empty float64 array (its values are checked in C++).
+DoubleArray table_array(const py::handle& obj) {
+  DoubleArray a = real_array(obj, "table");
+  if (a.ndim() != 2 || a.shape(0) != a.shape(1) || a.shape(0) == 0)
+    throw py::value_error("table must be a non-empty square (T, T) array, got " + shape_of(a));
   return a;
 }
 
@@ -160,8 +169,9 @@ angles : array_like, shape (K,)
     Beam angles relative to the sensor heading, radians.
 observed : array_like, shape (K,)
     Measured ranges, metres. Beams with a non-finite range are skipped.
-table : array_like, shape (T, T)
-    Non-negative likelihoods indexed ``[z, d]`` in table cells.
+table : SensorTable or array_like, shape (T, T)
+    Non-negative likelihoods indexed ``[z, d]`` in table cells. A ``SensorTable`` holds their
+    logs, taken once; an array has the logs of the rows the scan uses taken on every call.
 metres_per_cell : float, optional
     Metres per table cell; the grid's resolution by default.
 sensor_offset : (float, float, float)
@@ -238,22 +248,14 @@ py::class_<M> bind_method(py::module_& m, const char* name, const char* doc) {
              const DoubleArray poses = poses_array(poses_obj);
              const DoubleArray angles = vector_array(angles_obj, "angles");
              const DoubleArray observed = vector_array(observed_obj, "observed");
-             const DoubleArray table = real_array(table_obj, "table");
              const std::size_t n = poses.shape(0), k = angles.shape(0);
              if (std::size_t(observed.shape(0)) != k)
                throw py::value_error("observed has " + std::to_string(observed.shape(0)) +
                                      " ranges but angles has " + std::to_string(k));
-             if (table.ndim() != 2 || table.shape(0) != table.shape(1) || table.shape(0) == 0)
-               throw py::value_error("table must be a non-empty square (T, T) array, got " +
-                                     shape_of(table));
-             const double* tab = table.data();
-             // A count, with no early exit and the size read once (py::array::size multiplies
-             // the shape out), so that the check vectorizes: it was a fifth of a 1000-pose call.
-             const py::ssize_t size = table.size();
-             py::ssize_t good = 0;
-             for (py::ssize_t i = 0; i < size; ++i)
-               good += (tab[i] >= 0.0) & (tab[i] <= std::numeric_limits<double>::max());
-             if (good != size) throw py::value_error("table must hold finite non-negative values");
+             const SensorTable* prepared = py::isinstance<SensorTable>(table_obj)
+                                               ? &table_obj.cast<const SensorTable&>()
+                                               : nullptr;
+             const DoubleArray table = prepared ? DoubleArray() : table_array(table_obj);
              const double mpc = metres_per_cell.is_none() ? self.grid().resolution()
                                                           : metres_per_cell.cast<double>();
              if (!(mpc > 0.0) || !std::isfinite(mpc))
@@ -270,9 +272,15 @@ py::class_<M> bind_method(py::module_& m, const char* name, const char* doc) {
                  !py::reinterpret_borrow<py::array>(o).dtype().is(py::dtype::of<double>()))
                throw py::type_error("out must be a float64 array");
              return with_output(o, {py::ssize_t(n)}, [&](auto* w) {
-               if constexpr (std::is_same_v<std::remove_pointer_t<decltype(w)>, double>)
-                 eval_sensor_model(self, poses.data(), n, angles.data(), k, observed.data(),
-                                   tab, std::size_t(table.shape(0)), params, w, threads);
+               if constexpr (std::is_same_v<std::remove_pointer_t<decltype(w)>, double>) {
+                 if (prepared)
+                   eval_sensor_model(self, poses.data(), n, angles.data(), k, observed.data(),
+                                     *prepared, params, w, threads);
+                 else
+                   eval_sensor_model(self, poses.data(), n, angles.data(), k, observed.data(),
+                                     table.data(), std::size_t(table.shape(0)), params, w,
+                                     threads);
+               }
              });
            },
            py::arg("poses"), py::arg("angles"), py::arg("observed"), py::arg("table"),
@@ -350,6 +358,21 @@ PYBIND11_MODULE(_rangelib, m) {
       PyErr_SetString(PyExc_OSError, e.what());
     }
   });
+
+  py::class_<SensorTable>(m, "SensorTable", R"(A beam model's likelihood table, prepared once for ``eval_sensor_model``.
+
+It holds the logs of the likelihoods, so that a filter weighing every scan with the same table
+does not take them again on each call.
+
+Parameters
+----------
+table : array_like, shape (T, T)
+    Finite non-negative likelihoods indexed ``[z, d]``: observed and cast range in table cells.)")
+      .def(py::init([](const py::object& table_obj) {
+             const DoubleArray table = table_array(table_obj);
+             return SensorTable(table.data(), std::size_t(table.shape(0)));
+           }), py::arg("table"))
+      .def_property_readonly("size", &SensorTable::size, "T, table cells along each axis.");
 
   py::class_<OccupancyGrid, std::shared_ptr<OccupancyGrid>>(m, "OccupancyGrid", R"(An occupancy grid in the world.
 

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+import rangelib
 from localizer.errors import LocalizerError
 
 if TYPE_CHECKING:
@@ -152,6 +153,13 @@ class SensorModel:
         Reads the sensor fields: table parameters (``table_width``, ``sigma_hit``, ``alpha_*``,
         ``short_model``, ``lambda_short``), ``metres_per_cell``, ``squash``, ``laser_offset``,
         ``beams``, ``beam_selection``, ``drop_max_range``, ``max_range``, ``threads``.
+
+    Attributes
+    ----------
+    table : ndarray, shape (T, T)
+        Likelihoods ``p(z | d)`` indexed ``[z, d]`` in table cells (``beam_model_table``).
+    prepared_table : rangelib.SensorTable
+        The same table as the kernel uses it, its logs taken once rather than on every scan.
     """
 
     def __init__(self, caster: Any, config: "FilterConfig") -> None:
@@ -169,6 +177,7 @@ class SensorModel:
                 config.lambda_short,
             )
         )
+        self.prepared_table = rangelib.SensorTable(self.table)  # its logs, taken once
 
     def select(self, ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The beams the model uses, ranges (K,) metres with dropped beams NaN, angles (K,) rad."""
@@ -202,7 +211,7 @@ class SensorModel:
             np.ascontiguousarray(poses, dtype=float),
             beam_angles,
             observed,
-            self.table,
+            self.prepared_table,
             metres_per_cell=cfg.metres_per_cell or None,  # 0: the kernel uses the grid resolution
             sensor_offset=tuple(cfg.laser_offset),
             squash=cfg.squash,

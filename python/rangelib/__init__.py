@@ -11,7 +11,8 @@ from rangelib._rangelib import (
     GiantLUT,
     OccupancyGrid,
     RayMarching,
+    SensorTable,
     hardware_threads,
 )
 
-__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "hardware_threads"]
+__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "hardware_threads"]

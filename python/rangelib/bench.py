@@ -3,7 +3,8 @@
 Run ``python -m rangelib.bench --map PATH.png`` (``--help`` for the flags). It prints one table
 with, per method: build seconds, structure memory, Mrays/s of ``calc_range_many`` (random
 queries), ``calc_range_repeat_angles`` (1000 poses x 100 beams) and ``eval_sensor_model``
-(1000 x 100, a 201 x 201 table) at 1 and 2 threads (medians of ``--runs`` runs), and accuracy
+(1000 x 100, a 201 x 201 table, prepared once as a ``SensorTable`` unless ``--sensor-table
+array``) at 1 and 2 threads (medians of ``--runs`` runs), and accuracy
 against an exact caster (Bresenham, or with ``--exact numpy`` the numpy reference
 ``rangelib.reference``, which BL and RM are then measured against too): the share of rays
 within 0.5 / 1 / 2 cells and the mean absolute error in cells.
@@ -115,8 +116,13 @@ def measure(
     seed: int,
     cpu_clock: bool,
     exact_caster: str = "bl",
+    sensor_table: str = "prepared",
 ) -> list[Row]:
-    """Builds and times each method; see the module docstring for what is measured."""
+    """Builds and times each method; see the module docstring for what is measured.
+
+    ``sensor_table`` is what ``eval_sensor_model`` is given: a ``rangelib.SensorTable`` made once
+    ("prepared", as the localizer does) or the array itself ("array": its rows' logs on each call).
+    """
     rng = np.random.default_rng(seed)
     res = grid.resolution
     max_range = max_range_cells * res
@@ -125,6 +131,8 @@ def measure(
     angles = np.linspace(-np.pi / 2, np.pi / 2, 100)
     observed = rng.uniform(0, max_range, 100)
     table = rng.uniform(0.01, 1.0, (201, 201))
+    if sensor_table == "prepared":
+        table = rangelib.SensorTable(table)
     if exact_caster == "numpy":
         exact = reference_ranges(grid, max_range, poses)
     else:
@@ -186,6 +194,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="exact caster for accuracy: Bresenham (bl), or the slow numpy reference (numpy) to check BL and RM too",
     )
     parser.add_argument(
+        "--sensor-table", choices=("prepared", "array"), default="prepared",
+        help="eval_sensor_model's table: a SensorTable made once (prepared), or the array on each call (array)",
+    )
+    parser.add_argument(
         "--cpu-clock", action="store_true", help="time 1-thread runs by this thread's CPU time (for a shared machine)"
     )
     args = parser.parse_args(argv)
@@ -196,12 +208,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     grid = load_image_grid(args.map, args.resolution)
     rows = measure(
         grid, methods, args.max_range_cells, args.theta_bins, args.queries, args.runs, args.seed, args.cpu_clock,
-        args.exact,
+        args.exact, args.sensor_table,
     )
     h, w = grid.shape
     print(
         f"{Path(args.map).name} ({h} x {w}), max range {args.max_range_cells:g} cells, theta_bins {args.theta_bins}, "
-        f"{args.queries} random queries, medians of {args.runs} runs, Mrays/s, accuracy against {args.exact}"
+        f"{args.queries} random queries, medians of {args.runs} runs, Mrays/s, accuracy against {args.exact}, "
+        f"{args.sensor_table} sensor table"
         + (" (1-thread columns by CPU time)" if args.cpu_clock else "")
     )
     print(format_table(rows))

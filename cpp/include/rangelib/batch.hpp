@@ -6,6 +6,7 @@
 #include "rangelib/grid.hpp"
 #include "rangelib/method.hpp"
 #include "rangelib/parallel.hpp"
+#include "rangelib/sensor_table.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -394,35 +395,65 @@ struct SensorModelParams {
   bool log;                ///< return squash * log-likelihood instead of the likelihood
 };
 
-/// Fused beam sensor model (Probabilistic Robotics 6.3): for each pose, casts the K beams from
-/// the sensor pose (pose composed with the sensor offset) and accumulates
-///   log L = sum_j log table[z_j, d_j],
-/// z_j = round(observed[j] / metres_per_cell), d_j = round(range_j / metres_per_cell), both
-/// clipped to [0, T - 1]; `table` is row-major T x T indexed [z, d]. Beams whose observed range
-/// is not finite are skipped. out[i] = squash * log L (log) or exp(squash * log L); NaN for a
-/// non-finite pose. No N x K array is formed: poses go through in blocks, and the K log-table
-/// rows are gathered once per batch. Each pose's sum runs in beam order, so results do not
-/// depend on the thread count.
-template <class M>
-void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
-                       std::size_t k, const double* observed, const double* table, std::size_t t,
-                       const SensorModelParams& params, double* out, int threads) {
-  // The log-table rows of the observed ranges, each row once (beams beyond the table's range
-  // share its last row): rows[row_of[j] + d] = log table[z_j, d], for the beams kept.
-  std::vector<double> beam_angles, rows;
-  std::vector<std::size_t> row_of, row_at(t, std::size_t(-1));
+/// The beams of a scan that the sensor model weighs (those with a finite observed range): their
+/// angles, and for each the log-table row of its observed range.
+struct ScanRows {
+  std::vector<double> angles;
+  std::vector<const double*> rows;  ///< rows[j][d] = log table[z_j, d]
+  std::vector<double> logs;         ///< the rows, when taken from a plain table for this scan
+};
+
+/// The table cell of an observed range in metres, clipped to [0, t - 1].
+inline std::size_t observed_cell(double observed, double metres_per_cell, std::size_t t) {
+  const double z = std::round(std::max(0.0, observed / metres_per_cell));
+  return std::size_t(std::min(z, double(t - 1)));
+}
+
+/// The rows of a scan from a prepared table.
+inline ScanRows scan_rows(const double* angles, const double* observed, std::size_t k,
+                          double metres_per_cell, const SensorTable& table) {
+  ScanRows scan;
   for (std::size_t j = 0; j < k; ++j) {
     if (!std::isfinite(observed[j])) continue;
-    const double zc = std::round(std::max(0.0, observed[j] / params.metres_per_cell));
-    const std::size_t z = std::size_t(std::min(zc, double(t - 1)));
-    beam_angles.push_back(angles[j]);
-    if (row_at[z] == std::size_t(-1)) {
-      row_at[z] = rows.size();
-      for (std::size_t d = 0; d < t; ++d) rows.push_back(std::log(table[z * t + d]));
-    }
-    row_of.push_back(row_at[z]);
+    scan.angles.push_back(angles[j]);
+    scan.rows.push_back(table.log_row(observed_cell(observed[j], metres_per_cell, table.size())));
   }
-  const BeamFan fan(beam_angles.data(), beam_angles.size());
+  return scan;
+}
+
+/// The rows of a scan from a plain row-major t x t table (checked by check_sensor_table): the
+/// logs of each row used, once (beams beyond the table's range share its last row).
+inline ScanRows scan_rows(const double* angles, const double* observed, std::size_t k,
+                          double metres_per_cell, const double* table, std::size_t t) {
+  check_sensor_table(table, t);
+  ScanRows scan;
+  std::vector<std::size_t> offset, offset_of(t, std::size_t(-1));
+  for (std::size_t j = 0; j < k; ++j) {
+    if (!std::isfinite(observed[j])) continue;
+    const std::size_t z = observed_cell(observed[j], metres_per_cell, t);
+    if (offset_of[z] == std::size_t(-1)) {
+      offset_of[z] = scan.logs.size();
+      for (std::size_t d = 0; d < t; ++d) scan.logs.push_back(std::log(table[z * t + d]));
+    }
+    scan.angles.push_back(angles[j]);
+    offset.push_back(offset_of[z]);
+  }
+  for (std::size_t o : offset) scan.rows.push_back(scan.logs.data() + o);
+  return scan;
+}
+
+/// Fused beam sensor model (Probabilistic Robotics 6.3): for each pose, casts the scan's beams
+/// from the sensor pose (pose composed with the sensor offset) and accumulates
+///   log L = sum_j log table[z_j, d_j],
+/// z_j = round(observed[j] / metres_per_cell), d_j = round(range_j / metres_per_cell), both
+/// clipped to [0, T - 1] (`scan` holds the rows of the z_j, see scan_rows). out[i] =
+/// squash * log L (log) or exp(squash * log L); NaN for a non-finite pose. No N x K array is
+/// formed: poses go through in blocks. Each pose's sum runs in beam order, so results do not
+/// depend on the thread count.
+template <class M>
+void eval_sensor_model(const M& m, const double* poses, std::size_t n, const ScanRows& scan,
+                       std::size_t t, const SensorModelParams& params, double* out, int threads) {
+  const BeamFan fan(scan.angles.data(), scan.angles.size());
   const std::size_t beams = fan.size();
   const double inv = 1.0 / params.metres_per_cell, top = double(t - 1);
   const Pose2& o = params.sensor_offset;
@@ -447,7 +478,7 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
       // Beam by beam across the block: the poses' sums are independent chains of additions
       // (each still in beam order), which the processor overlaps.
       for (std::size_t j = 0; j < beams; ++j) {
-        const double* row = rows.data() + row_of[j];
+        const double* row = scan.rows[j];
         for (std::size_t i = 0; i < count; ++i) {
           // A NaN range stays NaN through min and round and fails the comparison.
           const double d = std::min(round_nonnegative(ranges[i * beams + j] * inv), top);
@@ -460,6 +491,25 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const dou
       }
     }
   });
+}
+
+/// eval_sensor_model of the scan (angles, observed: k beams, observed ranges in metres, beams
+/// with a non-finite range skipped) with a prepared table.
+template <class M>
+void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
+                       std::size_t k, const double* observed, const SensorTable& table,
+                       const SensorModelParams& params, double* out, int threads) {
+  eval_sensor_model(m, poses, n, scan_rows(angles, observed, k, params.metres_per_cell, table),
+                    table.size(), params, out, threads);
+}
+
+/// eval_sensor_model with a plain row-major t x t table of likelihoods.
+template <class M>
+void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
+                       std::size_t k, const double* observed, const double* table, std::size_t t,
+                       const SensorModelParams& params, double* out, int threads) {
+  eval_sensor_model(m, poses, n, scan_rows(angles, observed, k, params.metres_per_cell, table, t),
+                    t, params, out, threads);
 }
 
 }  // namespace rangelib
