@@ -1,13 +1,140 @@
 #include "rangelib/parallel.hpp"
 
+#include <pthread.h>
+
 #include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
 #include <exception>
 #include <mutex>
+#include <new>
 #include <thread>
 #include <vector>
 
 namespace rangelib {
+namespace {
+
+/// One parallel_for: chunks handed out by an atomic counter to whichever thread asks next.
+struct Job {
+  Job(const std::function<void(std::size_t, std::size_t)>& b, std::size_t count, std::size_t c)
+      : body(&b), n(count), chunk(c) {}
+
+  const std::function<void(std::size_t, std::size_t)>* body;
+  std::size_t n, chunk;
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;  // the first exception thrown; the others stop taking chunks
+  std::mutex error_mutex;
+
+  void work() {
+    try {
+      for (std::size_t b; (b = next.fetch_add(chunk)) < n;) (*body)(b, std::min(n, b + chunk));
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+      next = n;
+    }
+  }
+};
+
+thread_local bool in_worker = false;
+
+/// Spins until done() or about `micros` have passed; true if done.
+template <class Done>
+bool spin_until(Done&& done, int micros) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::microseconds(micros);
+  for (;;) {
+    for (int i = 0; i < 64; ++i) {
+      if (done()) return true;
+      __builtin_ia32_pause();
+    }
+    if (std::chrono::steady_clock::now() > end) return false;
+  }
+}
+
+/// Worker threads kept between calls: starting and joining a thread per call cost ~60 us, a
+/// tenth of a 1000 x 100 sensor-model call, and waking a sleeping one ~15 us. So, as OpenMP
+/// runtimes do, a worker spins a little (kSpinMicros) after a job before it sleeps, and the
+/// caller spins a little waiting for the workers. One job at a time: its caller holds `busy`.
+class Pool {
+ public:
+  std::mutex busy;
+
+  /// Runs `job` on the calling thread and `helpers` workers; returns when all have finished.
+  void run(Job& job, std::size_t helpers) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      while (workers_.size() < helpers) {
+        const std::size_t index = workers_.size();
+        workers_.emplace_back([this, index] { serve(index); });
+        workers_.back().detach();  // the pool lives until the process ends
+      }
+      job_ = &job;
+      wanted_ = helpers;
+      pending_ = helpers;
+      ++generation_;
+    }
+    wake_.notify_all();
+    job.work();
+    if (spin_until([&] { return pending_ == 0; }, kSpinMicros)) return;
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [&] { return pending_ == 0; });
+  }
+
+ private:
+  static constexpr int kSpinMicros = 50;
+
+  void serve(std::size_t index) {
+    in_worker = true;
+    std::uint64_t seen = 0;
+    for (;;) {
+      spin_until([&] { return generation_ != seen; }, kSpinMicros);
+      Job* job;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] { return generation_ != seen; });
+        seen = generation_;
+        if (index >= wanted_) continue;
+        job = job_;
+      }
+      job->work();
+      if (--pending_ == 0) {
+        std::lock_guard<std::mutex> lock(mutex_);  // so that a caller about to sleep hears it
+        done_.notify_one();
+      }
+    }
+  }
+
+  std::mutex mutex_;  // guards job_ and wanted_, and orders the sleeps and wake-ups
+  std::condition_variable wake_, done_;
+  std::vector<std::thread> workers_;
+  Job* job_ = nullptr;
+  std::size_t wanted_ = 0;                  // workers the job asked for
+  std::atomic<std::size_t> pending_{0};     // of those, the ones not finished
+  std::atomic<std::uint64_t> generation_{0};  // jobs started
+};
+
+std::mutex pool_mutex;
+Pool* pool = nullptr;  // never destroyed: its detached workers may outlive static destructors
+
+Pool& the_pool() {
+  std::lock_guard<std::mutex> lock(pool_mutex);
+  if (!pool) {
+    static const bool registered = [] {
+      // A forked child has none of the parent's threads: it starts a pool of its own.
+      return pthread_atfork(nullptr, nullptr, [] {
+               new (&pool_mutex) std::mutex;
+               pool = nullptr;
+             }) == 0;
+    }();
+    (void)registered;
+    pool = new Pool;
+  }
+  return *pool;
+}
+
+}  // namespace
 
 int hardware_threads() { return std::max(1u, std::thread::hardware_concurrency()); }
 
@@ -20,24 +147,19 @@ void parallel_for(std::size_t n, int threads,
     return;
   }
   // About 16 chunks per thread: fine enough to balance, coarse enough to keep the atomic cold.
-  const std::size_t chunk = std::max<std::size_t>(1, n / (t * 16));
-  std::atomic<std::size_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto worker = [&] {
-    try {
-      for (std::size_t b; (b = next.fetch_add(chunk)) < n;) body(b, std::min(n, b + chunk));
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(error_mutex);
-      if (!error) error = std::current_exception();
-      next = n;
-    }
-  };
-  std::vector<std::thread> pool;
-  for (std::size_t i = 1; i < t; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+  Job job(body, n, std::max<std::size_t>(1, n / (t * 16)));
+  Pool* shared = in_worker ? nullptr : &the_pool();
+  std::unique_lock<std::mutex> use;
+  if (shared) use = std::unique_lock<std::mutex>(shared->busy, std::try_to_lock);
+  if (use.owns_lock()) {
+    shared->run(job, t - 1);
+  } else {  // the pool is busy (another caller, or a call from inside a job): threads of its own
+    std::vector<std::thread> helpers;
+    for (std::size_t i = 1; i < t; ++i) helpers.emplace_back([&job] { job.work(); });
+    job.work();
+    for (auto& h : helpers) h.join();
+  }
+  if (job.error) std::rethrow_exception(job.error);
 }
 
 }  // namespace rangelib
