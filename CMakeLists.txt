@@ -17,6 +17,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 
 add_library(rangelib STATIC
+  cpp/src/angle_bins.cpp
   cpp/src/grid.cpp
   cpp/src/edt.cpp
   cpp/src/parallel.cpp
@@ -24,6 +25,8 @@ add_library(rangelib STATIC
   cpp/src/giant_lut.cpp
   cpp/src/structure_file.cpp
 )
+# Its loop of std::floor vectorizes only without -ftrapping-math (see the file).
+set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 target_include_directories(rangelib PUBLIC cpp/include)
 target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_options(rangelib PUBLIC -O3 -Wall -Wextra -Wpedantic)

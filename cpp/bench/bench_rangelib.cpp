@@ -119,11 +119,12 @@ void register_method(const std::string& name, std::shared_ptr<M> m) {
     benchmark::RegisterBenchmark((name + "/eval_sensor_model_1000x100" + suffix).c_str(),
                                  [=](benchmark::State& st) {
       const std::size_t t = 201;
-      std::vector<double> table(t * t, 1.0), observed(100, 5.0), out(1000);
+      std::vector<double> likelihoods(t * t, 1.0), observed(100, 5.0), out(1000);
+      const SensorTable table(likelihoods.data(), t);  // prepared once, as a filter does
       const SensorModelParams params{kResolution, Pose2{}, 1.0, true};
       for (auto _ : st) {
-        eval_sensor_model(*m, fan_poses->data(), 1000, fan->data(), 100, observed.data(),
-                          table.data(), t, params, out.data(), threads);
+        eval_sensor_model(*m, fan_poses->data(), 1000, fan->data(), 100, observed.data(), table,
+                          params, out.data(), threads);
         benchmark::DoNotOptimize(out.data());
       }
       st.SetItemsProcessed(st.iterations() * 1000 * 100);

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 
@@ -29,6 +30,10 @@ class AngleBins {
       return std::isfinite(q) ? wrap(std::fmod(q, double(count_))) : 0;
     return wrap(q - turn_ * std::floor(q * inv_count_));  // within a turn of [0, count)
   }
+
+  /// bin[j] = nearest(a + angle[j]) for j < k, several headings per instruction where the
+  /// compiler can (angle_bins.cpp).
+  void nearest_many(double a, const double* angle, std::size_t k, int* bin) const;
 
  private:
   /// k, within one turn of [0, count), as a bin index.

@@ -237,10 +237,20 @@ struct BeamFan {
     for (std::size_t i = 0; i < k; ++i) {
       c[i] = std::cos(angle[i]);
       s[i] = std::sin(angle[i]);
+      finite = finite && std::isfinite(angle[i]);
+      lowest = std::min(lowest, angle[i]);
+      highest = std::max(highest, angle[i]);
     }
   }
   std::size_t size() const { return angle.size(); }
+  /// Whether heading a + angle[j] is finite for every beam j. Rounding is monotonic, so when
+  /// every angle is finite it suffices that the extreme sums are.
+  bool finite_from(double a) const {
+    return finite && std::isfinite(a + lowest) && std::isfinite(a + highest);
+  }
   std::vector<double> angle, c, s;
+  bool finite = true;
+  double lowest = 0.0, highest = 0.0;
 };
 
 /// A pose in the grid frame (start point in cells, heading), or not valid if not finite.
@@ -340,9 +350,14 @@ void cast_fans(const M& m, const BeamFan& fan, const Pose2* poses, std::size_t n
       }
       const double a = cur.pose.a;
       const double* angle = fan.angle.data();
-      m.cast_fan(cur.fan, a, angle, k, [&, metres](std::size_t j, double hit) {
-        pose_sink(j, std::isfinite(a + angle[j]) ? metres(0.0, hit) : kNaN);
-      });
+      if (fan.finite_from(a)) {  // the common case, without a test per beam
+        m.cast_fan(cur.fan, a, angle, k,
+                   [&, metres](std::size_t j, double hit) { pose_sink(j, metres(0.0, hit)); });
+      } else {
+        m.cast_fan(cur.fan, a, angle, k, [&, metres](std::size_t j, double hit) {
+          pose_sink(j, std::isfinite(a + angle[j]) ? metres(0.0, hit) : kNaN);
+        });
+      }
     }
   }
 }

@@ -107,14 +107,15 @@ class CDDT : public Method {
     State state[kChunk];
     std::size_t answer[kChunk];  // beam b + i takes the answer of state[answer[i]]
     double range[kChunk];
+    int bin[kChunk];
     for (std::size_t b = 0; b < k; b += kChunk) {
       const std::size_t n = std::min(kChunk, k - b);
+      bins_.nearest_many(a, angle + b, n, bin);
       std::size_t queries = 0;
       int last = -1;
       for (std::size_t i = 0; i < n; ++i) {
-        const int bin = bins_.nearest(a + angle[b + i]);
-        if (bin != last) state[queries++] = start(f, bin);
-        last = bin;
+        if (bin[i] != last) state[queries++] = start(f, bin[i]);
+        last = bin[i];
         answer[i] = queries - 1;
       }
       for (std::size_t q = 0; q < queries; ++q) step(state[q], range[q]);  // reads the line table

@@ -81,12 +81,17 @@ class GiantLUT : public Method {
   }
   template <class Hit>
   void cast_fan(const Fan& f, double a, const double* angle, std::size_t k, Hit&& hit) const {
-    const AngleBins bins = bins_;  // locals: stores through `hit` cannot change them
-    const Heading* heading = heading_.data();
+    const Heading* heading = heading_.data();  // locals: stores through `hit` cannot change them
     const double inv_scale = inv_scale_;
-    for (std::size_t j = 0; j < k; ++j) {
-      const int b = bins.nearest(a + angle[j]);
-      hit(j, decode(f.bins[b], ahead(f, heading[b]), inv_scale));
+    constexpr std::size_t kChunk = 64;  // beams whose bins are computed together
+    int bin[kChunk];
+    for (std::size_t j0 = 0; j0 < k; j0 += kChunk) {
+      const std::size_t m = std::min(kChunk, k - j0);
+      bins_.nearest_many(a, angle + j0, m, bin);
+      for (std::size_t j = 0; j < m; ++j) {
+        const int b = bin[j];
+        hit(j0 + j, decode(f.bins[b], ahead(f, heading[b]), inv_scale));
+      }
     }
   }
 
