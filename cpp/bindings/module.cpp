@@ -14,7 +14,6 @@
 
 #include <array>
 #include <filesystem>
-#include <limits>
 #include <string>
 #include <type_traits>
 #include <vector>

@@ -20,8 +20,9 @@ inline void check_sensor_table(const double* table, std::size_t t) {
 }
 
 /// Likelihoods table[z, d] of a beam model (observed range z, cast range d, in table cells),
-/// held as their logarithms. A filter weighs every scan with the same table, and taking the
-/// logs of a scan's rows was most of a sensor-model call's fixed cost (100 rows of 201: 70 us).
+/// held as their logarithms. A filter weighs every scan with the same table, and the logs of a
+/// scan's rows were most of a sensor-model call's fixed cost (70-140 us for a 100-beam scan
+/// and a 201 x 201 table, by how many beams share a row).
 class SensorTable {
  public:
   /// `table` is row-major t x t, finite and non-negative (std::invalid_argument otherwise).
