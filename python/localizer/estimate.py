@@ -76,11 +76,13 @@ def cluster_labels(particles: np.ndarray, cell_xy: float, cell_theta: float) -> 
     wrapping around at +-pi), directly or through other occupied buckets.
     """
     theta_bins = max(1, int(np.floor(2.0 * np.pi / cell_theta)))
-    ij = np.floor(particles[:, :2] / cell_xy).astype(np.int64)
-    ij -= ij.min(axis=0)
+    # One axis at a time: reductions over a column of an (N, 2) array are several times slower.
+    i, j = (np.floor(particles[:, axis] / cell_xy).astype(np.int64) for axis in (0, 1))
+    i -= i.min()
+    j -= j.min()
     k = np.floor((wrap_angle(particles[:, 2]) + np.pi) / (2.0 * np.pi) * theta_bins).astype(np.int64) % theta_bins
-    size = ij.max(axis=0) + 1
-    keys = (ij[:, 0] * size[1] + ij[:, 1]) * theta_bins + k
+    size = (int(i.max()) + 1, int(j.max()) + 1)
+    keys = (i * size[1] + j) * theta_bins + k
     buckets, bucket_of = np.unique(keys, return_inverse=True)
     bi, bj, bk = buckets // theta_bins // size[1], buckets // theta_bins % size[1], buckets % theta_bins
 

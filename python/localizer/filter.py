@@ -22,7 +22,7 @@ from localizer.estimate import ESTIMATORS, Estimate, cluster_labels, estimate_po
 from localizer.maps import Map
 from localizer.motion_model import GaussianNoise, MotionNoise, OdometryNoise, sample_motion, wrap_angle
 from localizer.recovery import RecoveryRule
-from localizer.resampling import RESAMPLERS, effective_sample_size, resampler, should_resample
+from localizer.resampling import RESAMPLERS, draw_counts, effective_sample_size, resampler, should_resample
 from localizer.sensor_model import BEAM_SELECTIONS, SHORT_MODELS, SensorModel
 
 MOTION_MODELS = ("odometry", "gaussian")
@@ -351,11 +351,12 @@ class ParticleFilter:
         ``kld_z``, clipped to ``[particles, max_particles]``.
         """
         cfg = self.config
-        scale = np.array([cfg.cluster_xy, cfg.cluster_xy, cfg.cluster_theta])
-        bins = np.floor(particles / scale).astype(np.int64)
-        bins -= bins.min(axis=0)
-        span = bins.max(axis=0) + 1
-        k = len(np.unique((bins[:, 0] * span[1] + bins[:, 1]) * span[2] + bins[:, 2]))
+        # One axis at a time: reductions over a column of an (N, 3) array are several times slower.
+        x, y, t = (np.floor(particles[:, axis] / size).astype(np.int64)
+                   for axis, size in enumerate((cfg.cluster_xy, cfg.cluster_xy, cfg.cluster_theta)))
+        for b in (x, y, t):
+            b -= b.min()
+        k = len(np.unique((x * (int(y.max()) + 1) + y) * (int(t.max()) + 1) + t))
         if k <= 1:
             return cfg.particles
         a = 2.0 / (9.0 * (k - 1))
@@ -387,12 +388,12 @@ class ParticleFilter:
         cfg = self.config
         count = self.n
         if cfg.max_particles > cfg.particles:
-            picked = self._resample(self.weights, cfg.max_particles, self.rng)
             if self.injection_probability > 0:
-                largest = self.particles[picked]
+                largest = self.particles[self._resample(self.weights, cfg.max_particles, self.rng)]
                 self._inject(largest)
             else:  # the bins a draw fills are those of the particles it picked: each one once will do
-                largest = self.particles[np.flatnonzero(np.bincount(picked, minlength=self.n))]
+                picked = draw_counts(cfg.resampler, self.weights, cfg.max_particles, self.rng)
+                largest = self.particles[np.flatnonzero(picked)]
             count = self.kld_count(largest)
         indices = self._resample(self.weights, count, self.rng)
         weights = None

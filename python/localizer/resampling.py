@@ -20,11 +20,29 @@ def effective_sample_size(weights: np.ndarray) -> float:
     return float(1.0 / np.sum(weights * weights))  # not np.dot: BLAS stalls on oversubscribed cores
 
 
-def _pick(weights: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """Index of the particle whose cumulative-weight interval holds each position in [0, 1)."""
+def _cumulative(weights: np.ndarray) -> np.ndarray:
+    """Normalized cumulative weights (N,), the last exactly 1."""
     cumulative = np.cumsum(weights)
     cumulative /= cumulative[-1]  # rounding must not leave positions past the last interval
-    return np.minimum(np.searchsorted(cumulative, positions, side="right"), len(weights) - 1)
+    return cumulative
+
+
+def _pick(weights: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Index of the particle whose cumulative-weight interval holds each position in [0, 1)."""
+    return np.minimum(np.searchsorted(_cumulative(weights), positions, side="right"), len(weights) - 1)
+
+
+def _counts(below: np.ndarray, n: int) -> np.ndarray:
+    """Positions in each particle's interval, of ``n`` sorted positions of which ``below[j]``
+    lie below the end of particle j's interval."""
+    counts = np.diff(below, prepend=0)
+    counts[-1] += n - below[-1]  # positions past the last interval (rounding) go to the last
+    return counts
+
+
+def _repeat(below: np.ndarray, n: int) -> np.ndarray:
+    """:func:`_pick` of ``n`` sorted positions (see :func:`_counts`)."""
+    return np.repeat(np.arange(len(below)), _counts(below, n))
 
 
 def multinomial(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -34,17 +52,40 @@ def multinomial(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.nda
 
 def systematic(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """Low-variance sampler (Probabilistic Robotics table 4.4): one offset, ``n`` evenly spaced positions."""
-    return _pick(weights, (rng.random() + np.arange(n)) / n)
+    return _repeat(_systematic_below(weights, n, rng), n)
+
+
+def _systematic_below(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """For :func:`_repeat`: how many systematic positions ``(u + i) / n`` lie below each
+    cumulative weight ``c``, without forming them: ``ceil(c n - u)``, corrected against the
+    positions as they would round, so that the draw is :func:`_pick`'s exactly, in O(N) rather
+    than O(n log N) (a 40x KLD draw of 400,000 positions over 10,000 particles took 9 ms).
+    """
+    u = rng.random()
+    cumulative = _cumulative(weights)
+
+    def position(i: np.ndarray) -> np.ndarray:  # position i as _pick's would round
+        return (u + i.astype(float)) / n
+
+    below = np.clip(np.ceil(cumulative * n - u), 0, n).astype(np.int64)
+    while True:  # at most a step or two: the estimate is off by rounding only
+        down = (below > 0) & (position(below - 1) >= cumulative)
+        up = (below < n) & (position(below) < cumulative)
+        if not (down.any() or up.any()):
+            return below
+        below += up.astype(np.int64) - down
 
 
 def stratified(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """One independent position in each of ``n`` equal strata of [0, 1)."""
-    return _pick(weights, (rng.random(n) + np.arange(n)) / n)
+    positions = (rng.random(n) + np.arange(n)) / n  # sorted: located by a search per particle
+    return _repeat(np.searchsorted(positions, _cumulative(weights), side="left"), n)
 
 
 def residual(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """``floor(n w_i)`` copies of each particle, the remaining draws multinomial on the residuals."""
     weights = np.asarray(weights, dtype=float)
+    weights = weights / weights.sum()  # any positive scale, as the others take (copies need shares)
     copies = np.floor(n * weights).astype(np.intp)
     index = np.repeat(np.arange(len(weights)), copies)
     rest = n - len(index)
@@ -59,6 +100,17 @@ RESAMPLERS: dict[str, Callable[[np.ndarray, int, np.random.Generator], np.ndarra
     "stratified": stratified,
     "residual": residual,
 }
+
+
+def draw_counts(name: str, weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """How many times a draw of ``n`` by the sampler ``name`` picks each particle, (N,) int.
+
+    The same draw as ``resampler(name)(weights, n, rng)``, without forming its ``n`` indices
+    where the sampler allows (systematic: O(N) for any ``n``).
+    """
+    if name == "systematic":
+        return _counts(_systematic_below(weights, n, rng), n)
+    return np.bincount(resampler(name)(weights, n, rng), minlength=len(weights))
 
 
 def resampler(name: str) -> Callable[[np.ndarray, int, np.random.Generator], np.ndarray]:
