@@ -51,15 +51,6 @@ CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int thet
   for (std::size_t i = 1; ok && i < line_start_.size(); ++i)
     ok = line_start_[i - 1] <= line_start_[i] && (line_start_[i] - line_start_[i - 1]) % 2 == 0;
   if (!ok) throw std::invalid_argument("CDDT file is corrupt (its line table does not fit)");
-  set_top_step();
-}
-
-void CDDT::set_top_step() {
-  std::size_t longest = 0;
-  for (std::size_t i = 1; i < line_start_.size(); ++i)
-    longest = std::max<std::size_t>(longest, line_start_[i] - line_start_[i - 1]);
-  top_step_ = 0;
-  for (std::size_t p = 1; p <= longest; p *= 2) top_step_ = p;
 }
 
 void CDDT::lay_out_directions() {
@@ -204,7 +195,6 @@ void CDDT::build() {
     std::vector<Coord>().swap(dir_coords[k]);  // freed as soon as copied
   }
   coords_.push_back(0);  // sentinel
-  set_top_step();
 }
 
 void CDDT::prune(const std::vector<std::uint8_t>& free) {
@@ -290,7 +280,6 @@ void CDDT::prune(const std::vector<std::uint8_t>& free) {
   line_start_ = std::move(new_start);
   coords_ = std::move(kept);
   pruned_ = true;
-  set_top_step();
 }
 
 std::size_t CDDT::memory_bytes() const {

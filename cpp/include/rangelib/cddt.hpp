@@ -158,9 +158,10 @@ class CDDT : public Method {
   /// on the thread count).
   void build();
 
-  /// The range from the line's coordinates, branch-free after their loads (selects, and a
-  /// search whose step count does not depend on the line), so that a mispredicted branch
-  /// waiting on a cache miss does not throw away the work already started on other rays.
+  /// The range from the line's coordinates, branch-free after their loads but for the length
+  /// of the search (selects), so that a mispredicted branch waiting on a cache miss does not
+  /// throw away the work already started on other rays. (A search as long as the longest
+  /// line's, the same for every line, measured 10% slower on fans: most lines are short.)
   /// Entries and exits alternate in one sorted array, so an odd count below the query means
   /// it is inside an obstacle interval.
   double finish(const State& st) const {
@@ -172,26 +173,23 @@ class CDDT : public Method {
     return st.inside ? 0.0 : none ? kNoHit : hit;
   }
 
-  /// Coordinates below `bound` among a[0 .. n): a binary search in top_step_'s fixed number of
-  /// steps. a[-1] must be readable (coords_ starts with a sentinel).
-  std::size_t count_below(const Coord* a, std::size_t n, int bound) const {
+  /// Coordinates below `bound` among a[0 .. n): a binary search of 1 + floor(log2 n) steps, each
+  /// a select. a[-1] must be readable (coords_ starts with a sentinel).
+  static std::size_t count_below(const Coord* a, std::size_t n, int bound) {
     std::size_t pos = 0;
-    for (std::size_t step = top_step_; step > 0; step >>= 1) {
+    for (std::size_t step = n ? std::size_t(1) << (63 - __builtin_clzll(n)) : 0; step > 0; step >>= 1) {
       const std::size_t next = pos + step;
       const bool below = a[std::ptrdiff_t(std::min(next, n)) - 1] < bound;
       pos = next <= n && below ? next : pos;
     }
     return pos;
   }
-  /// Sets top_step_ to the largest power of two not above the longest line.
-  void set_top_step();
 
   AngleBins bins_;
   OccupancyBits occupied_;
   bool pruned_ = false;
   double scale_ = 1.0, inv_scale_ = 1.0;   ///< coordinate units per cell, and cells per unit
   std::vector<Direction> dirs_;
-  std::size_t top_step_ = 0;
   std::vector<std::uint32_t> line_start_;  ///< coords_ offset of each line, plus the end
   /// A sentinel, then per line: entry, exit, entry, ... ascending, then a sentinel.
   std::vector<Coord, HugePageAllocator<Coord>> coords_;
