@@ -60,9 +60,12 @@ template <class M>
 struct uses_direction<M, std::void_t<decltype(M::kUsesDirection)>>
     : std::bool_constant<M::kUsesDirection> {};
 
-/// The query of a world ray (metres, radians).
+/// The query of a world ray (metres, radians). Always inlined: returned through memory, the
+/// query's fields were stored one by one and reloaded as a block, a stall per query (GCC
+/// inlined it in some builds and not in the Python module's: 32 vs 35 Mrays/s for GLT).
 template <class M>
-GridQuery world_query(const M& m, double x, double y, double theta) {
+[[gnu::always_inline]] inline GridQuery world_query(const M& m, double x, double y,
+                                                    double theta) {
   if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(theta))
     return {GridQuery::kInvalid, {}, 0.0, 0.0};
   const OccupancyGrid& g = m.grid();
@@ -191,8 +194,10 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
     for (std::size_t b = 0; b < n; b += kBlock) {
       std::size_t count = 0;
       for (std::size_t i = b; i < std::min(n, b + kBlock); ++i) {
-        block[count] = query_at(i);
-        if (!settle(i, block[count])) index[count++] = i;
+        const GridQuery q = query_at(i);
+        if (settle(i, q)) continue;
+        block[count] = q;
+        index[count++] = i;
       }
       // A fixed number of lanes, idle ones skipped, so the compiler unrolls the lane loop.
       Lane lanes[kLanes];
