@@ -42,7 +42,7 @@ CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int thet
       bins_(theta_bins),
       occupied_(this->grid()),
       pruned_(pruned),
-      line_start_(std::move(line_start)),
+      line_start_(line_start.begin(), line_start.end()),
       coords_(coords.begin(), coords.end()) {
   lay_out_directions();
   const std::size_t lines = dirs_.empty() ? 0 : dirs_.back().first_line + dirs_.back().lines;
@@ -277,7 +277,7 @@ void CDDT::prune(const std::vector<std::uint8_t>& free) {
   }
   kept.push_back(0);  // sentinel
   kept.shrink_to_fit();
-  line_start_ = std::move(new_start);
+  line_start_.assign(new_start.begin(), new_start.end());
   coords_ = std::move(kept);
   pruned_ = true;
 }

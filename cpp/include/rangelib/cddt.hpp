@@ -190,7 +190,9 @@ class CDDT : public Method {
   bool pruned_ = false;
   double scale_ = 1.0, inv_scale_ = 1.0;   ///< coordinate units per cell, and cells per unit
   std::vector<Direction> dirs_;
-  std::vector<std::uint32_t> line_start_;  ///< coords_ offset of each line, plus the end
+  /// coords_ offset of each line, plus the end; in huge pages too (10 MB at 1440 bins on the
+  /// basement map: with 4 KiB pages nearly every fan beam missed the TLB on it, 25% of a fan).
+  std::vector<std::uint32_t, HugePageAllocator<std::uint32_t>> line_start_;
   /// A sentinel, then per line: entry, exit, entry, ... ascending, then a sentinel.
   std::vector<Coord, HugePageAllocator<Coord>> coords_;
 };
