@@ -86,7 +86,7 @@ void GiantLUT::sweep(int k, std::uint16_t* plane) const {
     if (!(t_lo < t_hi)) continue;
     // Amanatides-Woo walk from the far end back to t_lo; u is the distance walked.
     const double qx = px + t_hi * cs, qy = py + t_hi * sn, length = t_hi - t_lo;
-    int c = std::clamp(int(std::floor(qx)), 0, w - 1), r = std::clamp(int(std::floor(qy)), 0, h - 1);
+    auto [r, c] = g.cell_of(qx, qy);
     double uc = cs != 0 ? (cs > 0 ? qx - c : c + 1 - qx) * dtc : kInf;
     double ur = sn != 0 ? (sn > 0 ? qy - r : r + 1 - qy) * dtr : kInf;
     double next = kInf;  // t at which the line enters the nearest obstacle ahead

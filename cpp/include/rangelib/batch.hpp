@@ -62,7 +62,7 @@ struct uses_direction<M, std::void_t<decltype(M::kUsesDirection)>>
 
 /// The query of a world ray (metres, radians). Always inlined: returned through memory, the
 /// query's fields were stored one by one and reloaded as a block, a stall per query (GCC
-/// inlined it in some builds and not in the Python module's: 32 vs 35 Mrays/s for GLT).
+/// inlined it in some builds and not in the Python module's: GLT 32 -> 38 Mrays/s inlined).
 template <class M>
 [[gnu::always_inline]] inline GridQuery world_query(const M& m, double x, double y,
                                                     double theta) {
@@ -477,12 +477,12 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const Sca
   const std::size_t beams = fan.size();
   const double inv = 1.0 / params.metres_per_cell, top = double(t - 1);
   const Pose2& o = params.sensor_offset;
-  constexpr std::size_t kBlock = 64;  // poses per block: a small ranges buffer, still many lanes
+  constexpr std::size_t kPoses = 64;  // poses per block: a small ranges buffer, still many lanes
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
-    std::vector<Pose2> sensors(kBlock);
-    std::vector<double> ranges(kBlock * beams), acc(kBlock);
-    for (std::size_t b0 = b; b0 < e; b0 += kBlock) {
-      const std::size_t count = std::min(kBlock, e - b0);
+    std::vector<Pose2> sensors(kPoses);
+    std::vector<double> ranges(kPoses * beams), acc(kPoses);
+    for (std::size_t b0 = b; b0 < e; b0 += kPoses) {
+      const std::size_t count = std::min(kPoses, e - b0);
       for (std::size_t i = 0; i < count; ++i) {
         const Pose2 p = pose_at(poses, b0 + i);
         if (o.x == 0.0 && o.y == 0.0) {  // no sine and cosine (a NaN heading stays invalid)

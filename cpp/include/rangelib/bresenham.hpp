@@ -27,8 +27,7 @@ class Bresenham : public Method {
   double cast(const Ray& ray, double limit) const {
     const OccupancyGrid& g = grid();
     const int w = g.width(), h = g.height();
-    int c = std::clamp(int(std::floor(ray.x)), 0, w - 1);
-    int r = std::clamp(int(std::floor(ray.y)), 0, h - 1);
+    auto [r, c] = g.cell_of(ray.x, ray.y);
     const std::uint8_t* cell = g.cells().data() + std::size_t(r) * w + c;
     if (*cell) return 0.0;
     const int sc = ray.dx > 0 ? 1 : -1, sr = ray.dy > 0 ? 1 : -1;

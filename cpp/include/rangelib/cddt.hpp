@@ -71,10 +71,8 @@ class CDDT : public Method {
     bool inside;  ///< in an occupied cell: every range is 0
   };
   Fan fan(double x, double y) const {
-    const OccupancyGrid& g = grid();
-    const int c = std::clamp(int(std::floor(x)), 0, g.width() - 1);
-    const int r = std::clamp(int(std::floor(y)), 0, g.height() - 1);
-    return {x, y, occupied_.occupied(r, c)};
+    const OccupancyGrid::Cell cell = grid().cell_of(x, y);
+    return {x, y, occupied_.occupied(cell.r, cell.c)};
   }
 
   State begin(const Ray& ray, double /*limit*/) const {

@@ -103,12 +103,10 @@ class GiantLUT : public Method {
   };
   static constexpr int kPerLine = 64 / sizeof(std::uint16_t);  ///< entries per cache line
 
-  /// The cell of a point of the closed grid rectangle (its far edges belong to the last cells).
+  /// The entries of the cell of a point of the closed grid rectangle (OccupancyGrid::cell_of).
   Fan cell(double x, double y) const {
-    const OccupancyGrid& g = grid();
-    const int c = std::clamp(int(std::floor(x)), 0, g.width() - 1);
-    const int r = std::clamp(int(std::floor(y)), 0, g.height() - 1);
-    const std::size_t first = (std::size_t(r) * g.width() + c) * bins_.count();
+    const auto [r, c] = grid().cell_of(x, y);
+    const std::size_t first = (std::size_t(r) * grid().width() + c) * bins_.count();
     return {table_.data() + first, x - c - 0.5, y - r - 0.5};
   }
   /// The offset of the start point from its cell's centre along heading h.

@@ -3,6 +3,8 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -37,6 +39,16 @@ class OccupancyGrid {
   /// Whether grid point (x, y), in cells, lies in the closed grid rectangle [0, W] x [0, H].
   bool contains(double x, double y) const {
     return x >= 0.0 && x <= width_ && y >= 0.0 && y <= height_;
+  }
+  /// A cell's row and column.
+  struct Cell {
+    int r, c;
+  };
+  /// The cell of grid point (x, y) of the closed grid rectangle: its far edges belong to the
+  /// last row and column.
+  Cell cell_of(double x, double y) const {
+    return {std::clamp(int(std::floor(y)), 0, height_ - 1),
+            std::clamp(int(std::floor(x)), 0, width_ - 1)};
   }
   /// Unchecked: the caller has tested `inside(r, c)`.
   bool occupied(int r, int c) const { return cells_[std::size_t(r) * width_ + c] != 0; }

@@ -44,14 +44,14 @@ class RayMarching : public Method {
 
   State begin(const Ray& ray, double limit) const {
     constexpr double inf = std::numeric_limits<double>::infinity();
-    const OccupancyGrid& g = grid();
+    const OccupancyGrid::Cell cell = grid().cell_of(ray.x, ray.y);
     return {ray,
             ray.dx != 0 ? 1.0 / ray.dx : inf,
             ray.dy != 0 ? 1.0 / ray.dy : inf,
             0.0,
             limit,
-            std::clamp(int(std::floor(ray.x)), 0, g.width() - 1),
-            std::clamp(int(std::floor(ray.y)), 0, g.height() - 1)};
+            cell.c,
+            cell.r};
   }
 
   /// One jump or one cell step; true when the march is over, with `hit` set as for `cast`.
