@@ -68,6 +68,17 @@ def weighted_covariance(particles: np.ndarray, weights: np.ndarray, mean: np.nda
     return np.array([[np.sum(weighted[i] * diff[j]) for j in range(3)] for i in range(3)])
 
 
+def bucket_indices(values: np.ndarray, size: float) -> np.ndarray:
+    """Buckets of width ``size`` of ``values`` (N,), numbered from 0 at the lowest -> (N,) int64.
+
+    Take one axis of a particle set at a time: reductions over a column of an (N, 3) array are
+    several times slower than over the column on its own.
+    """
+    buckets = np.floor(values / size).astype(np.int64)
+    buckets -= buckets.min()
+    return buckets
+
+
 def cluster_labels(particles: np.ndarray, cell_xy: float, cell_theta: float) -> np.ndarray:
     """Cluster index of each particle (N, 3) -> (N,) int, clusters numbered from 0.
 
@@ -76,10 +87,7 @@ def cluster_labels(particles: np.ndarray, cell_xy: float, cell_theta: float) -> 
     wrapping around at +-pi), directly or through other occupied buckets.
     """
     theta_bins = max(1, int(np.floor(2.0 * np.pi / cell_theta)))
-    # One axis at a time: reductions over a column of an (N, 2) array are several times slower.
-    i, j = (np.floor(particles[:, axis] / cell_xy).astype(np.int64) for axis in (0, 1))
-    i -= i.min()
-    j -= j.min()
+    i, j = bucket_indices(particles[:, 0], cell_xy), bucket_indices(particles[:, 1], cell_xy)
     k = np.floor((wrap_angle(particles[:, 2]) + np.pi) / (2.0 * np.pi) * theta_bins).astype(np.int64) % theta_bins
     size = (int(i.max()) + 1, int(j.max()) + 1)
     keys = (i * size[1] + j) * theta_bins + k

@@ -18,7 +18,7 @@ from scipy.ndimage import distance_transform_edt
 
 from localizer.casters import METHODS, make_caster
 from localizer.errors import LocalizerError
-from localizer.estimate import ESTIMATORS, Estimate, cluster_labels, estimate_pose
+from localizer.estimate import ESTIMATORS, Estimate, bucket_indices, cluster_labels, estimate_pose
 from localizer.maps import Map
 from localizer.motion_model import GaussianNoise, MotionNoise, OdometryNoise, sample_motion, wrap_angle
 from localizer.recovery import RecoveryRule
@@ -351,11 +351,8 @@ class ParticleFilter:
         ``kld_z``, clipped to ``[particles, max_particles]``.
         """
         cfg = self.config
-        # One axis at a time: reductions over a column of an (N, 3) array are several times slower.
-        x, y, t = (np.floor(particles[:, axis] / size).astype(np.int64)
+        x, y, t = (bucket_indices(particles[:, axis], size)
                    for axis, size in enumerate((cfg.cluster_xy, cfg.cluster_xy, cfg.cluster_theta)))
-        for b in (x, y, t):
-            b -= b.min()
         k = len(np.unique((x * (int(y.max()) + 1) + y) * (int(t.max()) + 1) + t))
         if k <= 1:
             return cfg.particles
