@@ -95,6 +95,16 @@ struct one_step : std::false_type {};
 template <class M>
 struct one_step<M, std::void_t<decltype(M::kOneStep)>> : std::bool_constant<M::kOneStep> {};
 
+/// Methods that march many rays at once in vector lanes say `static constexpr bool kMarches =
+/// true;` and declare
+///   template <class Next, class Finish> void march(Next&& next, Finish&& finish) const;
+/// which casts the rays that next(Ray& ray, double& limit, double& t0, std::size_t& index) gives
+/// until it returns false, taking each as a lane frees up, and calls finish(index, t0, hit).
+template <class M, class = void>
+struct marches : std::false_type {};
+template <class M>
+struct marches<M, std::void_t<decltype(M::kMarches)>> : std::bool_constant<M::kMarches> {};
+
 /// Methods whose beams from one start point share work declare `Fan`,
 ///   Fan fan(double x, double y) const;  // a start point in the closed grid rectangle
 ///   template <class Hit>
@@ -128,8 +138,9 @@ constexpr std::size_t kBlock = 64;
 /// Casts the queries query_at(0), ..., query_at(n - 1) (asked for in that order) and calls
 /// sink(i, range_metres) for each, NaN for an invalid query. With `Lanes` (a method with
 /// steps), walks wait on memory loads, so independent walks go side by side and the processor
-/// overlaps those waits: a one-step method begins a block of queries, then steps them; others
-/// walk kLanes rays interleaved. Each result is the same as a lone cast's.
+/// overlaps those waits: a method that marches in vector lanes takes the queries as its lanes
+/// free up; a one-step method begins a block of queries, then steps them; others walk kLanes
+/// rays interleaved. Each result is the same as a lone cast's.
 template <bool Lanes, class M, class QueryAt, class Sink>
 void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
   const Metres metres = metres_of(m);
@@ -145,6 +156,22 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
       const GridQuery q = query_at(i);
       if (!settle(i, q)) finish(i, q.t0, m.cast(q.ray, q.limit));
     }
+  } else if constexpr (marches<M>::value) {
+    std::size_t i = 0;
+    m.march(
+        [&](Ray& ray, double& limit, double& t0, std::size_t& index) {
+          for (; i < n; ++i) {
+            const GridQuery q = query_at(i);
+            if (settle(i, q)) continue;
+            ray = q.ray;
+            limit = q.limit;
+            t0 = q.t0;
+            index = i++;
+            return true;
+          }
+          return false;
+        },
+        finish);
   } else if constexpr (one_step<M>::value) {
     // Two blocks in flight: while one block's queries are prepared, the other's lookups are
     // prefetched, one per query prepared, then read. Prefetches interleaved with the

@@ -5,9 +5,11 @@
 #include "rangelib/method.hpp"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
 #include <vector>
 
 namespace rangelib {
@@ -19,20 +21,42 @@ namespace rangelib {
 /// smaller steps, so the range is exact, not within an epsilon: the speed of marching in open
 /// space, the answer of a traversal at the wall.
 ///
-/// The safe jump is stored per cell in half cells, rounded down and saturated at 255, in one
-/// byte: a quarter of a float distance transform in cache, which is what a jump waits on. The
-/// march is written as resumable steps so that the batched calls interleave several rays.
+/// One byte per cell says all a step needs: the safe jump in half cells, rounded down and
+/// saturated at 254 (127 cells), 0 in a free cell near an obstacle, or kOccupied. The march is
+/// written as resumable steps; with AVX2 the batched calls march eight rays at once in vector
+/// lanes instead (ray_marching_avx2.hpp), with the same arithmetic, so the same answers.
 class RayMarching : public Method {
  public:
   RayMarching(std::shared_ptr<const OccupancyGrid> grid, double max_range)
       : Method(std::move(grid), max_range) {
+    if (std::size_t(this->grid().height()) * this->grid().width() > std::size_t(INT32_MAX))
+      throw std::invalid_argument("RayMarching takes grids of fewer than 2^31 cells");
     const std::vector<float> distance = distance_transform(this->grid());
-    jump_.resize(distance.size());
-    for (std::size_t i = 0; i < distance.size(); ++i)
-      jump_[i] = std::uint8_t(std::clamp(std::floor((double(distance[i]) - kSqrt2) * kPerCell), 0.0, 255.0));
+    const std::vector<std::uint8_t>& cells = this->grid().cells();
+    code_.resize(distance.size());
+    for (std::size_t i = 0; i < distance.size(); ++i) {
+      const double jump = std::floor((double(distance[i]) - kSqrt2) * kPerCell);
+      code_[i] = cells[i] ? kOccupied : std::uint8_t(std::clamp(jump, 0.0, kOccupied - 1.0));
+    }
   }
 
-  std::size_t memory_bytes() const { return jump_.size(); }
+  std::size_t memory_bytes() const { return code_.size(); }
+
+  /// The code of an occupied cell; codes 1 .. kOccupied - 1 are jumps of code / kPerCell cells.
+  static constexpr int kOccupied = 255;
+  /// Jump units per cell: rounding the jump down to half cells instead of whole ones measured
+  /// 14% faster (fewer, longer jumps), and saturating at 127 cells costs little indoors.
+  static constexpr double kPerCell = 2.0;
+  /// The point t cells along a ray from p in direction d, as both marches compute it (fused, so
+  /// that the scalar steps and the vector lanes land in the same cells).
+  static double along(double p, double t, double d) {
+#ifdef __FMA__
+    return std::fma(t, d, p);
+#else
+    return p + t * d;
+#endif
+  }
+  const std::uint8_t* codes() const { return code_.data(); }
 
   /// A ray part-way through its march.
   struct State {
@@ -40,44 +64,53 @@ class RayMarching : public Method {
     double inv_dx, inv_dy;  ///< 1 / direction, infinite along an axis the ray does not move on
     double t, limit;        ///< cells marched so far, and how far to go
     int c, r;               ///< the cell the ray is in
+    int sc, sr;             ///< the column and row steps along the ray: +1 or -1
+    int ec, er;             ///< the edge of a cell the ray leaves by: far (1), near (0), none (2)
   };
 
   State begin(const Ray& ray, double limit) const {
     constexpr double inf = std::numeric_limits<double>::infinity();
     const OccupancyGrid::Cell cell = grid().cell_of(ray.x, ray.y);
+    // Along an axis the ray does not move on, an edge a cell beyond: its time is +inf (the
+    // edge it stands on would be 0 * inf, NaN).
     return {ray,
             ray.dx != 0 ? 1.0 / ray.dx : inf,
             ray.dy != 0 ? 1.0 / ray.dy : inf,
             0.0,
             limit,
             cell.c,
-            cell.r};
+            cell.r,
+            ray.dx > 0 ? 1 : -1,
+            ray.dy > 0 ? 1 : -1,
+            ray.dx > 0 ? 1 : ray.dx < 0 ? 0 : 2,
+            ray.dy > 0 ? 1 : ray.dy < 0 ? 0 : 2};
   }
 
   /// One jump or one cell step; true when the march is over, with `hit` set as for `cast`.
   bool step(State& s, double& hit) const {
-    constexpr double inf = std::numeric_limits<double>::infinity();
     const OccupancyGrid& g = grid();
-    const std::size_t i = std::size_t(s.r) * g.width() + s.c;
-    if (const int jump = jump_[i]) {
-      s.t += jump * (1.0 / kPerCell);
-      s.c = int(std::floor(s.ray.x + s.t * s.ray.dx));
-      s.r = int(std::floor(s.ray.y + s.t * s.ray.dy));
+    const int code = code_[std::size_t(s.r) * g.width() + s.c];
+    if (unsigned(code - 1) < unsigned(kOccupied - 1)) {  // a jump
+      s.t += code * (1.0 / kPerCell);
+      s.c = int(std::floor(along(s.ray.x, s.t, s.ray.dx)));
+      s.r = int(std::floor(along(s.ray.y, s.t, s.ray.dy)));
     } else {
-      if (g.cells()[i]) {
+      if (code == kOccupied) {
         hit = s.t;
         return true;
       }
-      // Leave the current cell through the nearer of its column and row boundaries.
-      const double tc = s.ray.dx != 0 ? (s.c + (s.ray.dx > 0) - s.ray.x) * s.inv_dx : inf;
-      const double tr = s.ray.dy != 0 ? (s.r + (s.ray.dy > 0) - s.ray.y) * s.inv_dy : inf;
-      if (tc < tr) {
-        s.t = tc;
-        s.c += s.ray.dx > 0 ? 1 : -1;
-      } else {
-        s.t = tr;
-        s.r += s.ray.dy > 0 ? 1 : -1;
-      }
+      // Leave the current cell through the nearer of its column and row edges, without a branch
+      // (which way is a coin toss: the selects measured 2.5% faster than the branch). Never
+      // back in time: a jump that lands within rounding of a cell edge can put the ray in the
+      // cell beside the exact one, which it then leaves at once; had t gone back to the edge,
+      // a ray along that edge would jump back across it forever.
+      const double tc = (s.c + s.ec - s.ray.x) * s.inv_dx;
+      const double tr = (s.r + s.er - s.ray.y) * s.inv_dy;
+      const bool column = tc < tr;
+      const double leave = column ? tc : tr;
+      s.t = leave > s.t ? leave : s.t;
+      s.c += column ? s.sc : 0;
+      s.r += column ? 0 : s.sr;
     }
     if (s.t > s.limit || !g.inside(s.r, s.c)) {
       hit = kNoHit;
@@ -88,12 +121,20 @@ class RayMarching : public Method {
 
   double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
+#if defined(__AVX2__) && defined(__FMA__)
+  /// Batched calls march their rays in vector lanes (see has_march in batch.hpp).
+  static constexpr bool kMarches = true;
+  template <class Next, class Finish>
+  void march(Next&& next, Finish&& finish) const;
+#endif
+
  private:
   static constexpr double kSqrt2 = 1.4142135623730951;
-  /// Jump units per cell: rounding the jump down to half cells instead of whole ones measured
-  /// 14% faster (fewer, longer jumps), and saturating at 127.5 cells costs little indoors.
-  static constexpr double kPerCell = 2.0;
-  std::vector<std::uint8_t> jump_;  ///< safe jump in 1 / kPerCell cells; 0 near or in an obstacle
+  std::vector<std::uint8_t> code_;  ///< per cell: kOccupied, or the safe jump in 1 / kPerCell cells
 };
 
 }  // namespace rangelib
+
+#if defined(__AVX2__) && defined(__FMA__)
+#include "rangelib/ray_marching_avx2.hpp"
+#endif
