@@ -130,7 +130,8 @@ Metres metres_of(const M& m) {
   return {m.max_cells(), m.grid().resolution()};
 }
 
-/// Rays walked side by side by a stepped method; four measured best on ray marching.
+/// Rays walked side by side by a stepped method; four measured best on ray marching (before it
+/// marched in vector lanes; CDDT walks its random queries so, and ray marching without AVX2).
 constexpr int kLanes = 4;
 /// Queries prepared at a time by a stepped method.
 constexpr std::size_t kBlock = 64;

@@ -56,7 +56,6 @@ class RayMarching : public Method {
     return p + t * d;
 #endif
   }
-  const std::uint8_t* codes() const { return code_.data(); }
 
   /// A ray part-way through its march.
   struct State {
