@@ -33,8 +33,11 @@ class Bresenham : public Method {
     const int sc = ray.dx > 0 ? 1 : -1, sr = ray.dy > 0 ? 1 : -1;
     const std::ptrdiff_t row_step = ray.dy > 0 ? w : -std::ptrdiff_t(w);
     // Distances along the ray to the next column / row boundary and between boundaries, in
-    // fixed point; an axis the ray (almost) does not move along gets a distance past any limit.
-    const auto fixed = [](double v) { return std::int64_t(std::min(v * kOne, double(kFar))); };
+    // fixed point; an axis the ray (almost) does not move along gets a distance past any limit,
+    // and so does one it does not move along at all from a cell edge (0 * inf: NaN, which
+    // std::min(far, NaN) turns into far; as a distance below every other it walked such a ray
+    // off across rows, or to a range of -inf).
+    const auto fixed = [](double v) { return std::int64_t(std::min(double(kFar), v * kOne)); };
     const double inv_dx = std::abs(1.0 / ray.dx), inv_dy = std::abs(1.0 / ray.dy);
     std::int64_t tc = fixed((ray.dx > 0 ? c + 1 - ray.x : ray.x - c) * inv_dx);
     std::int64_t tr = fixed((ray.dy > 0 ? r + 1 - ray.y : ray.y - r) * inv_dy);

@@ -67,9 +67,18 @@ class RayMarching : public Method {
     int ec, er;             ///< the edge of a cell the ray leaves by: far (1), near (0), none (2)
   };
 
-  State begin(const Ray& ray, double limit) const {
+  State begin(const Ray& given, double limit) const {
     constexpr double inf = std::numeric_limits<double>::infinity();
-    const OccupancyGrid::Cell cell = grid().cell_of(ray.x, ray.y);
+    const OccupancyGrid& g = grid();
+    // A ray from the grid's far edge (x = width, or y = height) that does not move out across
+    // it runs in the last column's (row's) closed cells, as cell_of says, not off the grid:
+    // moved in by the least amount so that its cells after a jump, floor(x), say so too (else
+    // a ray along the edge, or leaving it at a slant of 1e-16, was cut off at its first jump).
+    // (The rare test first: a branch on the direction's sign is a coin toss.)
+    Ray ray = given;
+    if (ray.x == g.width() && ray.dx <= 0) ray.x = inner_width_;
+    if (ray.y == g.height() && ray.dy <= 0) ray.y = inner_height_;
+    const OccupancyGrid::Cell cell = g.cell_of(ray.x, ray.y);
     // Along an axis the ray does not move on, an edge a cell beyond: its time is +inf (the
     // edge it stands on would be 0 * inf, NaN).
     return {ray,
@@ -129,6 +138,9 @@ class RayMarching : public Method {
 
  private:
   static constexpr double kSqrt2 = 1.4142135623730951;
+  /// The largest doubles below the grid's width and height (see begin).
+  double inner_width_ = std::nextafter(double(grid().width()), 0.0);
+  double inner_height_ = std::nextafter(double(grid().height()), 0.0);
   std::vector<std::uint8_t> code_;  ///< per cell: kOccupied, or the safe jump in 1 / kPerCell cells
 };
 

@@ -48,10 +48,10 @@ void RayMarching::march(Next&& next, Finish&& finish) const {
       return false;
     }
     const State s = begin(ray, limit);
-    lanes.x[l] = ray.x;
-    lanes.y[l] = ray.y;
-    lanes.dx[l] = ray.dx;
-    lanes.dy[l] = ray.dy;
+    lanes.x[l] = s.ray.x;
+    lanes.y[l] = s.ray.y;
+    lanes.dx[l] = s.ray.dx;
+    lanes.dy[l] = s.ray.dy;
     lanes.inv_dx[l] = s.inv_dx;
     lanes.inv_dy[l] = s.inv_dy;
     lanes.t[l] = s.t;
