@@ -434,10 +434,10 @@ ndarray, same shape, float64
 
   bind_grid_method<Bresenham>(m, "Bresenham", "Exact cell-by-cell ray walk (BL).");
   bind_grid_method<RayMarching>(m, "RayMarching",
-                                "Ray marching on a distance transform (RM), exact at walls. Built with AVX2 (the "
-                                "default -march=native build on x86-64), batched calls march "
-                                "eight rays at a time in vector lanes, with the same answers "
-                                "as single calls.");
+                                "Ray marching on a distance transform (RM), exact at walls. "
+                                "Built with AVX2 (the default -march=native build on x86-64), "
+                                "batched calls march eight rays at a time in vector lanes, with "
+                                "the same answers as single calls.");
   bind_method<CDDT>(m, "CDDT", R"(Compressed Directional Distance Transform (CDDT / PCDDT).
 
 For each of ``theta_bins`` headings, the obstacle intervals crossed by lines parallel to it,

@@ -5,7 +5,6 @@
 #include "rangelib/method.hpp"
 
 #include <algorithm>
-#include <climits>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -97,7 +96,7 @@ class RayMarching : public Method {
   /// One jump or one cell step; true when the march is over, with `hit` set as for `cast`.
   bool step(State& s, double& hit) const {
     const OccupancyGrid& g = grid();
-    const int code = code_[std::size_t(s.r) * g.width() + s.c];
+    const int code = code_at(s.r, s.c);
     if (unsigned(code - 1) < unsigned(kOccupied - 1)) {  // a jump
       s.t += code * (1.0 / kPerCell);
       s.c = int(std::floor(along(s.ray.x, s.t, s.ray.dx)));
@@ -138,6 +137,8 @@ class RayMarching : public Method {
 
  private:
   static constexpr double kSqrt2 = 1.4142135623730951;
+  /// The code of cell (r, c) of the grid.
+  int code_at(int r, int c) const { return code_[std::size_t(r) * grid().width() + c]; }
   /// The largest doubles below the grid's width and height (see begin).
   double inner_width_ = std::nextafter(double(grid().width()), 0.0);
   double inner_height_ = std::nextafter(double(grid().height()), 0.0);

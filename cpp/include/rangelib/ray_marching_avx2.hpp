@@ -28,12 +28,14 @@ void RayMarching::march(Next&& next, Finish&& finish) const {
     double t0[kAll];
     std::size_t index[kAll];
   } lanes;
-  // A lane without a ray steps with its group but stays put: at the middle of cell (0, 0),
-  // still, and with nowhere to step to.
+  // A lane without a ray steps with its group but stays in cell (0, 0): at its middle and
+  // still, so a jump moves it nowhere; a cell step's edge times are 0 (t stays) and its column
+  // and row steps 0. (With infinite edge times, as before, t went to inf and a jump from there
+  // to NaN cells, harmless only because the next code's index is masked off the grid.)
   const auto rest = [&](int l) {
     lanes.x[l] = lanes.y[l] = 0.5;
     lanes.dx[l] = lanes.dy[l] = lanes.t[l] = lanes.limit[l] = 0.0;
-    lanes.inv_dx[l] = lanes.inv_dy[l] = kNoHit;
+    lanes.inv_dx[l] = lanes.inv_dy[l] = 0.0;
     lanes.c[l] = lanes.r[l] = lanes.sc[l] = lanes.sr[l] = 0;
     lanes.ec[l] = lanes.er[l] = 2;
     lanes.code[l] = 0;
@@ -62,7 +64,7 @@ void RayMarching::march(Next&& next, Finish&& finish) const {
     lanes.sr[l] = s.sr;
     lanes.ec[l] = s.ec;
     lanes.er[l] = s.er;
-    lanes.code[l] = code_[std::size_t(s.r) * grid().width() + s.c];
+    lanes.code[l] = code_at(s.r, s.c);
     lanes.t0[l] = t0;
     lanes.index[l] = index;
     return true;
