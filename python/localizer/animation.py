@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from localizer.maps import Map
+from localizer.core.grid_map import Map
 from localizer.plots import draw_map, plt
 from localizer.replay import ReplayStep
-from localizer.scan_projection import scan_endpoints
+from localizer.core.se2 import scan_endpoints
 
 from matplotlib.animation import FFMpegWriter, PillowWriter  # noqa: E402  (after plots set Agg)
 
@@ -33,21 +33,18 @@ class Frame:
 class ReplayRecorder:
     """Records what a video needs after each scan (call it as ``on_scan``).
 
+    Each scan's beams are drawn from its own laser geometry (mount pose, range_max: saturated
+    beams are not drawn).
+
     Parameters
     ----------
-    laser_offset : array_like, shape (3,)
-        Laser pose in the robot frame.
-    max_range : float
-        The laser's saturation range, metres (saturated beams are not drawn).
     particles : int
         Particles kept per frame (a random sample).
     seed : int
         Seed of that sample.
     """
 
-    def __init__(self, laser_offset: np.ndarray, max_range: float, particles: int = 500, seed: int = 0) -> None:
-        self.laser_offset = np.asarray(laser_offset, dtype=float)
-        self.max_range = float(max_range)
+    def __init__(self, particles: int = 500, seed: int = 0) -> None:
         self.sample_size = particles
         self.rng = np.random.default_rng(seed)
         self.frames: list[Frame] = []
@@ -55,8 +52,9 @@ class ReplayRecorder:
     def __call__(self, step: ReplayStep) -> None:
         cloud = step.filter.particles
         sample = cloud[self.rng.integers(len(cloud), size=min(self.sample_size, len(cloud))), :2]
-        points = scan_endpoints(step.pose, step.scan.ranges, step.angles, self.laser_offset, self.max_range)
-        self.frames.append(Frame(step.scan.t, step.pose.copy(), sample.astype(np.float32), points.astype(np.float32)))
+        scan = step.scan
+        points = scan_endpoints(step.pose, scan.ranges, scan.angles, scan.laser_pose, scan.range_max)
+        self.frames.append(Frame(scan.stamp, step.pose.copy(), sample.astype(np.float32), points.astype(np.float32)))
 
     def save(self, path: str | Path, map: Map, *, max_frames: int = 100, fps: int = 12, dpi: int = 80) -> Path:
         """Render the recording; returns the file written.

@@ -15,10 +15,10 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.transforms import Affine2D  # noqa: E402
 
-from localizer.maps import Map  # noqa: E402
+from localizer.core.grid_map import Map  # noqa: E402
 
 if TYPE_CHECKING:
-    from localizer.evaluate import Evaluation
+    from localizer.eval.evaluate import Evaluation
     from localizer.replay import ReplayResult
 
 # Cell classes as drawn: free white, unknown light grey, occupied black.
@@ -244,7 +244,7 @@ def plot_replay(path: str | Path, map: Map, result: ReplayResult, *, title: str 
     result : localizer.replay.ReplayResult
     title : str, optional
     """
-    from localizer.scan_projection import scan_endpoints
+    from localizer.core.se2 import scan_endpoints
 
     last_pose = np.asarray(result.poses[-1], dtype=float)
     scan = scan_endpoints(last_pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)

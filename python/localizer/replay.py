@@ -1,8 +1,9 @@
-"""Replay a recorded log through the particle filter: the loop behind ``localizer run`` and ``demo``.
+"""Replay a record stream through the particle filter: the loop behind ``localizer run`` and ``demo``.
 
-The log is streamed. Odometry (the pose on every ``O`` and ``L`` line) is accumulated since the
-last sensor update; a scan updates the filter, AMCL-style, only once the robot has moved
-``update_min_d`` or turned ``update_min_a`` since then (the first scan always updates). An update
+The records (:mod:`localizer.io.records`, from any reader) are streamed. Odometry (every
+record's pose) is accumulated since the last sensor update; a scan updates the filter,
+AMCL-style, only once the robot has moved ``update.min_d`` or turned ``update.min_a`` since then
+(the first scan always updates). An update
 first moves the particles by the whole odometry increment since the last update
 (``relative(odom_at_last_update, odom_now)``, the composition of every increment in between) and
 then weighs them by the scan. Applying the motion noise once per update, not once per odometry
@@ -14,46 +15,39 @@ Every scan's estimate is written to a TUM trajectory as it goes.
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
+from localizer.core.config import FilterConfig
+from localizer.core.estimate import Estimate
+from localizer.core.filter import ParticleFilter
+from localizer.core.grid_map import Map
+from localizer.core.params import Params, param
+from localizer.core.se2 import compose, relative
 from localizer.errors import LocalizerError
-from localizer.estimate import Estimate
-from localizer.logs import CMU_LASER, Laser, LaserLayout, read_cmu_log
-from localizer.maps import Map
-from localizer.motion_model import compose, relative
-from localizer.trajectory import TumWriter
-
-if TYPE_CHECKING:
-    from localizer.filter import FilterConfig, ParticleFilter
-
-# How far the log's laser pose (from the L lines) may be from the configured laser offset, metres:
-# the CMU logs interpolate both poses, so they agree to a few millimetres.
-LASER_OFFSET_TOLERANCE = 0.05
+from localizer.io.records import Record, Scan
+from localizer.io.trajectory import TumWriter
 
 
 @dataclass(frozen=True)
-class Convergence:
-    """When a cloud counts as converged: one tight, dominant cluster.
+class Convergence(Params):
+    """When a cloud counts as converged (reported in summary.json): one tight, dominant cluster."""
 
-    Attributes
-    ----------
-    position_std : float
-        Largest standard deviation of the estimate's x-y covariance, metres.
-    heading_std : float
-        Standard deviation of its heading, radians.
-    min_weight : float
-        Share of the total weight in the estimate's cluster.
-    """
+    section = "convergence"
 
-    position_std: float = 0.5
-    heading_std: float = float(np.deg2rad(10.0))
-    min_weight: float = 0.9
+    position_std: float = param(0.5, "converged when the estimate's largest x-y std is below, metres")
+    heading_std: float = param(float(np.deg2rad(10.0)), "... and its heading std below, radians")
+    min_weight: float = param(0.9, "... and its cluster holds this share of the weight")
+
+    def problems(self) -> list[str]:
+        ok = self.position_std > 0 and self.heading_std > 0 and 0 <= self.min_weight <= 1
+        return [] if ok else ["position_std and heading_std must be > 0, min_weight in [0, 1]"]
 
     def spread(self, estimate: Estimate) -> tuple[float, float]:
         """(position std m, heading std rad) of an estimate's covariance."""
@@ -74,7 +68,7 @@ class ReplayStep:
     ----------
     index : int
         Scan index, from 0.
-    scan : Laser
+    scan : Scan
         The record.
     updated : bool
         Whether the filter was updated with it (else the pose is dead-reckoned).
@@ -87,11 +81,11 @@ class ReplayStep:
     """
 
     index: int
-    scan: Laser
+    scan: Scan
     updated: bool
     pose: np.ndarray
     angles: np.ndarray
-    filter: "ParticleFilter"
+    filter: ParticleFilter
 
 
 @dataclass
@@ -115,9 +109,9 @@ class ReplayResult:
     angles : ndarray, shape (K,)
         Beam angles relative to the laser heading, radians.
     laser_offset : ndarray, shape (3,)
-        Laser pose in the robot frame used by the filter.
+        The laser's mount pose in the robot frame (the first scan's), metres and radians.
     max_range : float
-        The laser's saturation range: readings at or above it hit nothing, metres.
+        The laser's range_max (the first scan's): readings at or above it hit nothing, metres.
     update_seconds : ndarray, shape (U,)
         Wall time of each sensor update (motion, weighing, resampling, estimate), seconds.
     converged_scan : int or None
@@ -129,9 +123,9 @@ class ReplayResult:
     particles : ndarray, shape (N, 3)
     weights : ndarray, shape (N,)
         The final cloud.
-    odometry_records, bad_lines, weight_resets : int, list of int, int
+    odometry_records, weight_resets : int
     wall_seconds : float
-        Time of the whole replay, from opening the log to the last scan.
+        Time of the whole replay, from the first record to the last scan.
     """
 
     times: np.ndarray
@@ -150,7 +144,6 @@ class ReplayResult:
     particles: np.ndarray
     weights: np.ndarray
     odometry_records: int
-    bad_lines: list[int] = field(default_factory=list)
     weight_resets: int = 0
     wall_seconds: float = 0.0
 
@@ -174,7 +167,6 @@ class ReplayResult:
             "scans": self.scans,
             "updates": int(self.updated.sum()),
             "odometry_records": self.odometry_records,
-            "bad_lines_skipped": len(self.bad_lines),
             "final_particles": int(len(self.particles)),
             "wall_seconds": self.wall_seconds,
             "update_seconds": timing,
@@ -201,92 +193,80 @@ def free_space_diameter(map: Map) -> float:
 
 
 class _FitChecks:
-    """Checks that a log can belong to a map and laser, made as the log streams by.
+    """Checks that a record stream can belong to a map, made as it streams by.
 
-    Raises LocalizerError naming the log line when a scan has the wrong number of beams, the
-    log's laser sits elsewhere on the robot than the configuration says, the first scan sees
-    walls farther than the map's free space is wide, or the odometry spans more than it.
+    Raises LocalizerError naming the record when the first scan sees walls farther than the
+    map's free space is wide, the odometry spans more than it, or a scan has another beam count
+    than the first.
     """
 
     # Slack for odometry drift and the robot's size, metres.
     EXTENT_SLACK = 2.0
 
-    def __init__(self, path: Path, map: Map, laser: LaserLayout, laser_offset: np.ndarray):
-        self.path, self.laser, self.laser_offset = path, laser, laser_offset
+    def __init__(self, map: Map):
         self.diameter = free_space_diameter(map)
         self.low = np.full(2, np.inf)
         self.high = np.full(2, -np.inf)
-        self.scans = 0
+        self.beams: int | None = None
 
-    def odometry(self, pose: np.ndarray, line: int) -> None:
+    def odometry(self, pose: np.ndarray, source: str) -> None:
         self.low = np.minimum(self.low, pose[:2])
         self.high = np.maximum(self.high, pose[:2])
         span = float((self.high - self.low).max())
         if span > self.diameter + self.EXTENT_SLACK:
             raise LocalizerError(
-                f"{self.path}:{line}: the log's odometry spans {span:.1f} m but the map's free space is only "
+                f"{source}: the log's odometry spans {span:.1f} m but the map's free space is only "
                 f"{self.diameter:.1f} m across: wrong map (or its resolution)?"
             )
 
-    def scan(self, scan: Laser) -> None:
-        where = f"{self.path}:{scan.line}"
-        if len(scan.ranges) != self.laser.beams:
-            raise LocalizerError(
-                f"{where}: a scan has {len(scan.ranges)} ranges but the laser has {self.laser.beams} beams"
-            )
-        if self.scans == 0:
-            seen = relative(scan.pose, scan.laser_pose)
-            if np.hypot(*(seen[:2] - self.laser_offset[:2])) > LASER_OFFSET_TOLERANCE:
-                raise LocalizerError(
-                    f"{where}: the log's laser sits at ({seen[0]:.3f}, {seen[1]:.3f}) m on the robot but the "
-                    f"configuration's laser_offset is ({self.laser_offset[0]:.3f}, {self.laser_offset[1]:.3f}) m"
-                )
-            hits = scan.ranges[scan.ranges < self.laser.max_range]
+    def scan(self, scan: Scan) -> None:
+        if self.beams is None:
+            self.beams = len(scan.ranges)
+            hits = scan.ranges[scan.ranges < scan.range_max]
             if hits.size and float(np.median(hits)) > self.diameter:
                 raise LocalizerError(
-                    f"{where}: the first scan sees walls {np.median(hits):.1f} m away (median) but the map's "
+                    f"{scan.source}: the first scan sees walls {np.median(hits):.1f} m away (median) but the map's "
                     f"free space is only {self.diameter:.1f} m across: wrong map (or its resolution)?"
                 )
-        self.scans += 1
+        elif len(scan.ranges) != self.beams:
+            raise LocalizerError(f"{scan.source}: a scan has {len(scan.ranges)} ranges, the first had {self.beams}")
 
 
-def replay_log(
+def replay(
     map: Map,
-    log_path: str | Path,
-    config: "FilterConfig",
+    records: Iterable[Record],
+    config: FilterConfig,
     *,
-    laser: LaserLayout = CMU_LASER,
     initial_pose: np.ndarray | None = None,
     initial_covariance: np.ndarray | None = None,
     tum_path: str | Path | None = None,
-    skip_bad_lines: bool = False,
     convergence: Convergence = Convergence(),
     on_scan: Callable[[ReplayStep], None] | None = None,
+    caster: Any = None,
+    source: str = "the input",
 ) -> ReplayResult:
-    """Localize the robot of a CMU log in ``map``.
+    """Localize the robot of a record stream in ``map``.
 
     Parameters
     ----------
     map : Map
-    log_path : path
-        CMU log, plain or gzipped (:func:`localizer.logs.read_cmu_log`).
+    records : iterable of Odometry and Scan
+        In time order (a reader of :mod:`localizer.io`); each scan carries its laser's geometry.
     config : FilterConfig
-        Filter parameters; ``laser_offset``, ``max_range``, ``update_min_d`` (m) and
-        ``update_min_a`` (rad) are also read here.
-    laser : LaserLayout
-        Beam count, angles and saturation range of the log's scans; the filter uses
-        ``config.laser_offset`` (checked against the log's laser poses).
+        Filter parameters; ``update.min_d`` (m) and ``update.min_a`` (rad) gate the updates.
     initial_pose : array_like, shape (3,), optional
         Start from a Gaussian around this pose (``initial_covariance``, or the config's sigmas);
         without it, global localization (uniform over free space).
     tum_path : path, optional
         Write each scan's estimate there as it goes (flushed per line).
-    skip_bad_lines : bool
-        Skip malformed log lines instead of failing.
     convergence : Convergence
         The test of a converged cloud.
     on_scan : callable, optional
         Called with a :class:`ReplayStep` after every scan (progress bars, animation frames).
+    caster : rangelib ray caster, optional
+        A caster already built for this map to share with the filter.
+    source : str
+        What the records are, for the message of a stream without scans (a file name).
 
     Returns
     -------
@@ -295,22 +275,13 @@ def replay_log(
     Raises
     ------
     LocalizerError
-        For a missing or malformed log, a log without scans, or one that cannot fit the map or
-        the laser (see :class:`_FitChecks`).
+        For a stream without scans, or one that cannot fit the map (see :class:`_FitChecks`);
+        and whatever the reader raises.
     """
-    from localizer.filter import ParticleFilter
-
-    log_path = Path(log_path)
     start = time.perf_counter()
-    reader = read_cmu_log(log_path, skip_bad_lines=skip_bad_lines)
-    pf = ParticleFilter(map, config)
-    if initial_pose is None:
-        pf.initialize_global()
-    else:
-        pf.initialize_pose(np.asarray(initial_pose, dtype=float), initial_covariance)
-    laser_offset = np.asarray(config.laser_offset, dtype=float)
-    checks = _FitChecks(log_path, map, laser, laser_offset)
-    angles = laser.angles()
+    checks = _FitChecks(map)
+    pf: ParticleFilter | None = None
+    first: Scan | None = None
 
     times: list[float] = []
     poses: list[np.ndarray] = []
@@ -324,52 +295,49 @@ def replay_log(
     odom_at_update: np.ndarray | None = None  # odometry pose of the last sensor update
     estimate: Estimate | None = None
 
-    writer = TumWriter(tum_path) if tum_path is not None else None
-    try:
-        if writer is not None:
-            writer.__enter__()
-        with reader:
-            for record in reader:
-                checks.odometry(record.pose, record.line)
-                if not isinstance(record, Laser):
-                    odometry_records += 1
-                    continue
-                checks.scan(record)
-                odom = record.pose
-                delta = relative(odom_at_update, odom) if odom_at_update is not None else np.zeros(3)
-                gate_open = (
-                    estimate is None
-                    or np.hypot(delta[0], delta[1]) >= config.update_min_d
-                    or abs(delta[2]) >= config.update_min_a
-                )
-                if gate_open:
-                    tick = time.perf_counter()
-                    if estimate is not None:
-                        pf.predict(delta)
-                    pf.update(record.ranges, angles)
-                    estimate = pf.estimate()
-                    update_seconds.append(time.perf_counter() - tick)
-                    odom_at_update = odom
-                    pose = np.asarray(estimate.pose, dtype=float)
+    with TumWriter(tum_path) if tum_path is not None else contextlib.nullcontext() as writer:
+        for record in records:
+            if not isinstance(record, Scan):
+                checks.odometry(record.pose, record.source)
+                odometry_records += 1
+                continue
+            checks.odometry(record.odometry, record.source)
+            checks.scan(record)
+            if pf is None:
+                first = record
+                pf = ParticleFilter(map, config, range_max=record.range_max, caster=caster)
+                if initial_pose is None:
+                    pf.initialize_global()
                 else:
-                    pose = compose(estimate.pose, delta)
-                index = len(times)
-                times.append(record.t)
-                poses.append(pose)
-                updated.append(gate_open)
-                spreads.append(convergence.spread(estimate))
-                cluster_weights.append(float(estimate.weight))
-                converged.append(convergence.holds(estimate))
-                ranges.append(record.ranges.astype(np.float32))
-                if writer is not None:
-                    writer.write(record.t, pose)
-                if on_scan is not None:
-                    on_scan(ReplayStep(index, record, gate_open, pose, angles, pf))
-    finally:
-        if writer is not None:
-            writer.close()
-    if not times:
-        raise LocalizerError(f"{log_path}: the log has no laser scans (L lines)")
+                    pf.initialize_pose(np.asarray(initial_pose, dtype=float), initial_covariance)
+            odom = record.odometry
+            delta = relative(odom_at_update, odom) if odom_at_update is not None else np.zeros(3)
+            gate_open = estimate is None or config.update.due(delta)
+            if gate_open:
+                tick = time.perf_counter()
+                if estimate is not None:
+                    pf.predict(delta)
+                pf.update(record.ranges, record.angles, laser_pose=record.laser_pose, range_min=record.range_min)
+                estimate = pf.estimate()
+                update_seconds.append(time.perf_counter() - tick)
+                odom_at_update = odom
+                pose = np.asarray(estimate.pose, dtype=float)
+            else:
+                pose = compose(estimate.pose, delta)
+            index = len(times)
+            times.append(record.stamp)
+            poses.append(pose)
+            updated.append(gate_open)
+            spreads.append(convergence.spread(estimate))
+            cluster_weights.append(float(estimate.weight))
+            converged.append(convergence.holds(estimate))
+            ranges.append(record.ranges.astype(np.float32))
+            if writer is not None:
+                writer.write(record.stamp, pose)
+            if on_scan is not None:
+                on_scan(ReplayStep(index, record, gate_open, pose, record.angles, pf))
+    if pf is None or first is None or estimate is None:
+        raise LocalizerError(f"{source}: no laser scans")
 
     holds = np.asarray(converged, dtype=bool)
     failing = np.flatnonzero(~holds)
@@ -381,9 +349,9 @@ def replay_log(
         spreads=np.asarray(spreads, dtype=float),
         cluster_weights=np.asarray(cluster_weights, dtype=float),
         ranges=np.asarray(ranges, dtype=np.float32),
-        angles=angles,
-        laser_offset=laser_offset,
-        max_range=float(laser.max_range),
+        angles=first.angles,
+        laser_offset=np.asarray(first.laser_pose, dtype=float),
+        max_range=float(first.range_max),
         update_seconds=np.asarray(update_seconds, dtype=float),
         converged_scan=converged_scan if converged_scan < len(times) else None,
         first_converged_scan=int(np.flatnonzero(holds)[0]) if holds.any() else None,
@@ -391,7 +359,6 @@ def replay_log(
         particles=np.array(pf.particles, copy=True),
         weights=np.array(pf.weights, copy=True),
         odometry_records=odometry_records,
-        bad_lines=list(reader.bad_lines),
         weight_resets=int(pf.weight_resets),
         wall_seconds=time.perf_counter() - start,
     )

@@ -1,37 +1,41 @@
-"""The configuration of a log replay: filter, laser and convergence parameters, as a YAML file.
+"""The configuration of a replay as a YAML file: the filter, the laser of CMU logs, convergence.
 
-One flat mapping of parameter names to values: the keys of :class:`~localizer.filter.FilterConfig`,
-then the laser layout of the log (``laser_*``, besides the filter's ``laser_offset``), then the
-convergence test (``converged_*``). ``localizer config`` prints it with every default and a
-comment per parameter; ``localizer run --config FILE`` reads such a file back (any subset of the
-keys; the rest take their defaults).
+The file is sectioned as the models are (:mod:`localizer.core.config`): a few top-level values
+(particles, seed, the ``sensor_model`` / ``motion_model`` / ``resampler`` selectors), then one
+mapping per model or concern (``ray_casting:``, ``scan:``, ``beam:``, ``odometry:``, ...), then
+``laser:`` (the laser of logs that do not describe it, CMU logs) and ``convergence:``.
+``localizer config`` prints it with every default and a comment per parameter; ``localizer run
+--config FILE`` reads such a file back (any subset of the keys; the rest take their defaults).
+Files of the earlier flat layout (``sigma_hit: 5.0``, ``laser_beams: 180``, ...) are read too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from localizer.core.config import FLAT_KEYS, SECTIONS, TOP_LEVEL, FilterConfig
+from localizer.core.params import Params
 from localizer.errors import LocalizerError
-from localizer.filter import FilterConfig
-from localizer.logs import CMU_LASER, LaserLayout
+from localizer.io.records import LaserLayout
 from localizer.replay import Convergence
 
-# Run-level keys: name -> (default, comment). The laser defaults are the CMU robot's.
-LASER_KEYS: dict[str, tuple[Any, str]] = {
-    "laser_beams": (CMU_LASER.beams, "readings per scan in the log"),
-    "laser_fov": (CMU_LASER.fov, "field of view, radians; beam k at -fov/2 + k fov/beams"),
-    "laser_max_range": (CMU_LASER.max_range, "saturation: readings at or above it hit nothing, metres"),
-}
-CONVERGENCE_KEYS: dict[str, tuple[Any, str]] = {
-    "converged_position_std": (Convergence().position_std, "converged when the estimate's x-y std is below, metres"),
-    "converged_heading_std": (Convergence().heading_std, "... and its heading std below, radians"),
-    "converged_min_weight": (Convergence().min_weight, "... and its cluster holds this share of the weight"),
+#: The sections besides the filter's.
+RUN_SECTIONS: dict[str, type[Params]] = {"laser": LaserLayout, "convergence": Convergence}
+
+#: Keys of the earlier flat layout outside the filter -> (section, key).
+RUN_FLAT_KEYS: dict[str, tuple[str, str]] = {
+    "laser_beams": ("laser", "beams"),
+    "laser_fov": ("laser", "fov"),
+    "laser_max_range": ("laser", "max_range"),
+    "laser_offset": ("laser", "offset"),
+    "converged_position_std": ("convergence", "position_std"),
+    "converged_heading_std": ("convergence", "heading_std"),
+    "converged_min_weight": ("convergence", "min_weight"),
 }
 
 
@@ -43,73 +47,54 @@ class RunConfig:
     ----------
     filter : FilterConfig
     laser : LaserLayout
-        The log's laser (its offset is ``filter.laser_offset``).
+        The laser of CMU-format logs (the files do not say which laser took them).
     convergence : Convergence
     """
 
     filter: FilterConfig = field(default_factory=FilterConfig)
-    laser: LaserLayout = CMU_LASER
+    laser: LaserLayout = LaserLayout()
     convergence: Convergence = Convergence()
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> "RunConfig":
-        """From a flat mapping (a subset of :meth:`to_dict`'s keys).
+        """From a nested mapping (:meth:`to_dict`'s layout, any subset), a flat one, or a mix.
 
         Raises
         ------
         LocalizerError
             Naming unknown keys and bad values.
         """
-        filter_keys = set(FilterConfig.documentation())
-        unknown = sorted(set(values) - filter_keys - set(LASER_KEYS) - set(CONVERGENCE_KEYS))
+        known = {*TOP_LEVEL, *SECTIONS, *FLAT_KEYS, "deterministic", *RUN_SECTIONS, *RUN_FLAT_KEYS}
+        unknown = sorted(str(k) for k in set(values) - known)
         if unknown:
             raise LocalizerError(
-                f"unknown configuration key(s): {', '.join(map(str, unknown))} (`localizer config` lists them all)"
+                f"unknown configuration key(s): {', '.join(unknown)} (`localizer config` lists them all)"
             )
-        filter_config = FilterConfig.from_dict({k: v for k, v in values.items() if k in filter_keys})
-        run = {k: _number(k, values.get(k, default), default) for k, (default, _) in {**LASER_KEYS, **CONVERGENCE_KEYS}.items()}
-        if run["laser_beams"] < 1 or not run["laser_fov"] > 0 or not run["laser_max_range"] > 0:
-            raise LocalizerError("bad configuration: laser_beams must be >= 1, laser_fov and laser_max_range > 0")
-        if not (run["converged_position_std"] > 0 and run["converged_heading_std"] > 0 and 0 <= run["converged_min_weight"] <= 1):
-            raise LocalizerError("bad configuration: converged_*_std must be > 0 and converged_min_weight in [0, 1]")
-        laser = LaserLayout(run["laser_beams"], run["laser_fov"], filter_config.laser_offset, run["laser_max_range"])
-        convergence = Convergence(run["converged_position_std"], run["converged_heading_std"], run["converged_min_weight"])
-        return cls(filter_config, laser, convergence)
+        run: dict[str, dict[str, Any]] = {name: {} for name in RUN_SECTIONS}
+        filter_values = {}
+        for key, value in values.items():
+            if key in RUN_SECTIONS:
+                if not isinstance(value, dict):
+                    raise LocalizerError(f"{key}: expected a mapping of 'key: value' lines, got {value!r}")
+                run[key].update(value)
+            elif key in RUN_FLAT_KEYS:
+                section, name = RUN_FLAT_KEYS[key]
+                run[section][name] = value
+            else:
+                filter_values[key] = value
+        return cls(
+            FilterConfig.from_dict(filter_values),
+            LaserLayout.from_dict(run["laser"]),
+            Convergence.from_dict(run["convergence"]),
+        )
 
     def to_dict(self) -> dict[str, Any]:
-        """The flat mapping :meth:`from_dict` reads."""
-        return {
-            **self.filter.to_dict(),
-            "laser_beams": self.laser.beams,
-            "laser_fov": self.laser.fov,
-            "laser_max_range": self.laser.max_range,
-            "converged_position_std": self.convergence.position_std,
-            "converged_heading_std": self.convergence.heading_std,
-            "converged_min_weight": self.convergence.min_weight,
-        }
+        """The nested mapping :meth:`from_dict` reads."""
+        return {**self.filter.to_dict(), "laser": self.laser.to_dict(), "convergence": self.convergence.to_dict()}
 
     def with_filter(self, **changes: Any) -> "RunConfig":
-        """A copy with some filter parameters changed (validated; the laser follows laser_offset)."""
-        values = {**self.filter.to_dict(), **changes}
-        filter_config = FilterConfig.from_dict(values)
-        return dataclasses.replace(self, filter=filter_config, laser=dataclasses.replace(self.laser, offset=filter_config.laser_offset))
-
-
-def _number(name: str, value: Any, default: Any) -> Any:
-    """``value`` as the type of ``default`` (int or float), or a LocalizerError naming ``name``."""
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        if isinstance(default, int):
-            if float(value) != int(value):
-                raise TypeError
-            return int(value)
-        number = float(value)
-        if not math.isfinite(number):
-            raise TypeError
-        return number
-    except (TypeError, ValueError):
-        raise LocalizerError(f"configuration key {name}: bad value {value!r}") from None
+        """A copy with some filter values changed (validated; keys as :meth:`FilterConfig.updated` takes)."""
+        return dataclasses.replace(self, filter=self.filter.updated(changes))
 
 
 def _yaml_value(value: Any) -> str:
@@ -118,27 +103,26 @@ def _yaml_value(value: Any) -> str:
     return text.removesuffix("\n...\n").strip()
 
 
+def _title(params: type[Params]) -> str:
+    """A section's heading: the first line of its class docstring, and where the class lives."""
+    doc = (params.__doc__ or "").strip().splitlines()[0].rstrip(".")
+    return f"{doc} ({params.__module__}.{params.__qualname__})"
+
+
 def config_text(config: RunConfig | None = None) -> str:
     """The configuration as commented YAML, every parameter on its own line."""
     config = config if config is not None else RunConfig()
     values = config.to_dict()
-    comments = {
-        **FilterConfig.documentation(),
-        **{k: c for k, (_, c) in LASER_KEYS.items()},
-        **{k: c for k, (_, c) in CONVERGENCE_KEYS.items()},
-    }
-    sections = [
-        ("filter (localizer.filter.FilterConfig)", list(FilterConfig.documentation())),
-        ("laser of the log (its pose on the robot is laser_offset above)", list(LASER_KEYS)),
-        ("convergence test (reported in summary.json)", list(CONVERGENCE_KEYS)),
-    ]
     lines = [
         "# localizer configuration (YAML). `localizer run --config FILE` reads it back;",
         "# any key may be left out (it keeps its default); command-line flags override the file.",
+        "",
     ]
-    for title, keys in sections:
-        lines.append(f"\n# --- {title}")
-        lines += [f"{key}: {_yaml_value(values[key])}  # {comments[key]}" for key in keys]
+    lines += [f"{key}: {_yaml_value(values[key])}  # {doc}" for key, (_, doc) in TOP_LEVEL.items()]
+    for name, params in {**SECTIONS, **RUN_SECTIONS}.items():
+        lines += ["", f"# --- {_title(params)}", f"{name}:"]
+        docs = params.documentation()
+        lines += [f"  {key}: {_yaml_value(value)}  # {docs[key]}" for key, value in values[name].items()]
     return "\n".join(lines) + "\n"
 
 

@@ -1,9 +1,9 @@
 """``localizer demo``: simulate a drive, localize it globally, and check the result.
 
-With no arguments it needs no files: it builds the procedural floor of :mod:`localizer.demo_map`,
-simulates a 60 s drive with "some" noise (:mod:`localizer.simulate`), replays the log through the
-filter from a uniform initial cloud (:func:`localizer.replay.replay_log`, the loop of
-``localizer run``), evaluates the trajectory against the ground truth (:mod:`localizer.evaluate`)
+With no arguments it needs no files: it builds the procedural floor of :mod:`localizer.sim.demo_map`,
+simulates a 60 s drive with "some" noise (:mod:`localizer.sim.simulator`), replays the log through the
+filter from a uniform initial cloud (:func:`localizer.replay.replay`, the loop of
+``localizer run``), evaluates the trajectory against the ground truth (:mod:`localizer.eval.evaluate`)
 and writes into ``--out``: ``log.log``, ``ground_truth.tum``, ``simulation.json``,
 ``trajectory.tum``, ``summary.json``, ``eval.json``, ``trajectory.png`` and ``errors.png``.
 Exits 1 if the filter does not localize the robot.
@@ -26,19 +26,19 @@ NOISE = "some"
 #: needs a dense initial cloud: 5000 particles with a 10x initial cloud that KLD-sampling
 #: shrinks once the robot is found (enough on this floor; the Wean logs' defaults use 40x). The
 #: giant lookup table (built in a second or two here), few beams and an update every 40 cm (or
-#: 0.3 rad) keep it to seconds. The sensor table of one map cell per table cell, sigma_hit and the
-#: 20 m range are pinned: the demo was tuned with them, whatever the run defaults become.
+#: 0.3 rad) keep it to seconds. The sensor table of one map cell per table cell spanning the 20 m
+#: range, and sigma_hit, are pinned: the demo was tuned with them, whatever the run defaults become.
 DEMO_FILTER = {
     "particles": 5000,
     "initial_particles_factor": 10.0,
-    "method": "glt",
-    "beams": 20,
-    "update_min_d": 0.4,
-    "update_min_a": 0.3,
-    "max_range": 20.0,
-    "table_width": 201,
-    "metres_per_cell": 0.0,
-    "sigma_hit": 6.0,
+    "ray_casting.method": "glt",
+    "scan.beams": 20,
+    "update.min_d": 0.4,
+    "update.min_a": 0.3,
+    "scan.max_range": 20.0,
+    "beam.table_width": 401,
+    "beam.metres_per_cell": 0.0,
+    "beam.sigma_hit": 6.0,
 }
 
 
@@ -60,14 +60,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from localizer.demo_map import build_demo_map
-    from localizer.evaluate import evaluate, write_metrics
-    from localizer.maps import load_map
+    from localizer.sim.demo_map import build_demo_map
+    from localizer.eval.evaluate import evaluate, write_metrics
+    from localizer.io.maps import load_map
     from localizer.plots import plot_errors, plot_replay
-    from localizer.replay import replay_log
+    from localizer.io.cmu_log import read_cmu_log
+    from localizer.replay import replay
     from localizer.run_config import RunConfig
-    from localizer.simulate import SimulationConfig, simulate
-    from localizer.trajectory import read_tum
+    from localizer.sim.simulator import SimulationConfig, simulate
+    from localizer.io.trajectory import read_tum
 
     start = time.perf_counter()
     out = args.out
@@ -85,13 +86,12 @@ def run(args: argparse.Namespace) -> int:
     sim.write(out)
     print(f"simulated {DURATION:.0f} s drive, noise '{NOISE}', {len(sim.scan_times)} scans")
 
-    overrides = dict(DEMO_FILTER, seed=args.seed, laser_offset=sim_config.laser.offset)
-    flags = {"particles": args.particles, "method": args.method, "threads": args.threads}
+    overrides = dict(DEMO_FILTER, seed=args.seed)
+    flags = {"particles": args.particles, "ray_casting.method": args.method, "ray_casting.threads": args.threads}
     overrides.update({k: v for k, v in flags.items() if v is not None})
-    config = RunConfig().with_filter(**overrides)
-    result = replay_log(
-        map, out / "log.log", config.filter, laser=sim_config.laser, tum_path=out / "trajectory.tum", convergence=config.convergence
-    )
+    config = RunConfig(laser=sim_config.laser).with_filter(**overrides)
+    with read_cmu_log(out / "log.log", laser=config.laser) as records:
+        result = replay(map, records, config.filter, tum_path=out / "trajectory.tum", convergence=config.convergence)
     evaluation = evaluate(*read_tum(out / "ground_truth.tum"), *read_tum(out / "trajectory.tum"))
     metrics = evaluation.metrics()
     write_metrics(out / "eval.json", metrics)
@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
 
     conv = metrics["convergence"]
     after = metrics["after_convergence"]
-    print(f"localized {result.scans} scans with {config.filter.particles} particles, {config.filter.beams} beams "
+    print(f"localized {result.scans} scans with {config.filter.particles} particles, {config.filter.scan.beams} beams "
           f"in {result.wall_seconds:.1f} s")
     if not conv["converged"]:
         final = float(evaluation.position_error[-1])

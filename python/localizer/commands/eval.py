@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from localizer.evaluate import CONVERGENCE_THRESHOLD, MATCH_TOLERANCE, RPE_DISTANCE, evaluate, format_report, write_metrics
-from localizer.trajectory import read_tum
+from localizer.eval.evaluate import CONVERGENCE_THRESHOLD, MATCH_TOLERANCE, RPE_DISTANCE, evaluate, format_report, write_metrics
+from localizer.io.trajectory import read_tum
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

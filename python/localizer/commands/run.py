@@ -1,5 +1,7 @@
 """``localizer run``: replay a CMU log through the particle filter in a map.
 
+The log is read with the configuration's ``laser`` (CMU logs do not say which laser took them).
+
 Writes to the output directory: ``trajectory.tum`` (one estimate per scan, flushed as it goes),
 ``summary.json``, ``trajectory.png`` and, with ``--animate``, ``replay.mp4`` (or ``.gif``).
 """
@@ -14,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from localizer.errors import LocalizerError
-from localizer.logs import count_scans
-from localizer.maps import load_map
-from localizer.replay import ReplayResult, ReplayStep, replay_log
+from localizer.io.cmu_log import count_scans, read_cmu_log
+from localizer.io.maps import load_map
+from localizer.replay import ReplayResult, ReplayStep, replay
 from localizer.run_config import RunConfig, load_config
 
 
@@ -47,7 +49,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def build_config(args: argparse.Namespace) -> RunConfig:
     """The configuration: defaults, then the ``--config`` file, then the flags."""
     config = load_config(args.config) if args.config is not None else RunConfig()
-    flags = {name: getattr(args, name) for name in ("particles", "beams", "method", "seed", "threads")}
+    flags = {
+        "particles": args.particles,
+        "seed": args.seed,
+        "scan.beams": args.beams,
+        "ray_casting.method": args.method,
+        "ray_casting.threads": args.threads,
+    }
     return config.with_filter(**{k: v for k, v in flags.items() if v is not None})
 
 
@@ -61,16 +69,18 @@ def _output_dir(path: Path) -> Path:
     return path
 
 
-def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, result: ReplayResult) -> None:
+def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, result: ReplayResult, bad_lines: list[int]) -> None:
     """summary.json: inputs, parameters and the run's figures."""
     summary = {
         "map": str(args.map),
         "log": str(args.log),
-        "method": config.filter.method,
+        "sensor_model": config.filter.sensor_model,
+        "method": config.filter.ray_casting.method,
         "particles": config.filter.particles,
-        "beams": config.filter.beams,
+        "beams": config.filter.scan.beams,
         "initial_pose": list(args.initial_pose) if args.initial_pose else None,
         **result.summary(),
+        "bad_lines_skipped": len(bad_lines),
         "parameters": config.to_dict(),
     }
     path.write_text(json.dumps(summary, indent=2) + "\n")
@@ -94,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     if args.animate:
         from localizer.animation import ReplayRecorder
 
-        recorder = ReplayRecorder(config.filter.laser_offset, config.laser.max_range, seed=config.filter.seed)
+        recorder = ReplayRecorder(seed=config.filter.seed)
         callbacks.append(recorder)
 
     def on_scan(step: ReplayStep) -> None:
@@ -102,30 +112,31 @@ def run(args: argparse.Namespace) -> int:
             callback(step)
 
     try:
-        result = replay_log(
-            map,
-            args.log,
-            config.filter,
-            laser=config.laser,
-            initial_pose=np.array(args.initial_pose) if args.initial_pose else None,
-            tum_path=out / "trajectory.tum",
-            skip_bad_lines=args.skip_bad_lines,
-            convergence=config.convergence,
-            on_scan=on_scan if callbacks else None,
-        )
+        with read_cmu_log(args.log, laser=config.laser, skip_bad_lines=args.skip_bad_lines) as reader:
+            result = replay(
+                map,
+                reader,
+                config.filter,
+                initial_pose=np.array(args.initial_pose) if args.initial_pose else None,
+                tum_path=out / "trajectory.tum",
+                convergence=config.convergence,
+                on_scan=on_scan if callbacks else None,
+                source=str(args.log),
+            )
     finally:
         if bar is not None:
             bar.close()
+    bad_lines = reader.bad_lines
 
-    write_summary(out / "summary.json", args, config, result)
+    write_summary(out / "summary.json", args, config, result, bad_lines)
     from localizer.plots import plot_replay
 
     plot_replay(out / "trajectory.png", map, result,
                 title=f"{args.log.name}: {result.scans} scans, {config.filter.particles} particles")
     video = recorder.save(out / "replay.mp4", map) if recorder is not None else None
 
-    if result.bad_lines:
-        print(f"localizer run: skipped {len(result.bad_lines)} malformed line(s), first at line {result.bad_lines[0]}", file=sys.stderr)
+    if bad_lines:
+        print(f"localizer run: skipped {len(bad_lines)} malformed line(s), first at line {bad_lines[0]}", file=sys.stderr)
     if not result.converged:
         print("localizer run: warning: the estimate did not converge (see summary.json)", file=sys.stderr)
     if not args.quiet:

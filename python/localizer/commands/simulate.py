@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from localizer.errors import LocalizerError
-from localizer.logs import CMU_LASER, LaserLayout
-from localizer.simulate import NOISE_LEVELS, SimulationConfig, simulate
+from localizer.io.cmu_log import CMU_LASER
+from localizer.io.records import LaserLayout
+from localizer.sim.simulator import NOISE_LEVELS, SimulationConfig, simulate
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -70,7 +71,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
 
 
 def run(args: argparse.Namespace) -> int:
-    from localizer.maps import load_map
+    from localizer.io.maps import load_map
 
     config = config_from_args(args)
     map = load_map(args.map)

@@ -23,15 +23,15 @@ from typing import Any
 
 import numpy as np
 
-from localizer.evaluate import CONVERGENCE_THRESHOLD
+from localizer.eval.evaluate import CONVERGENCE_THRESHOLD
 from localizer.experiments.parallel import cached_map, run_cases
 from localizer.experiments.sim_table import MAPS, num, simulate_and_localize
-from localizer.maps import Map
+from localizer.core.grid_map import Map
 from localizer.replay import ReplayStep
-from localizer.simulate import NOISE_LEVELS
+from localizer.sim.simulator import NOISE_LEVELS
 
 #: The recovery rule switched off (the filter otherwise as in the table).
-NO_RECOVERY = {"recovery_alpha_slow": 0.0, "recovery_alpha_fast": 0.0}
+NO_RECOVERY = {"recovery.alpha_slow": 0.0, "recovery.alpha_fast": 0.0}
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="runs in this many processes")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     args = parser.parse_args(argv)
-    overrides: dict[str, Any] = {"threads": 1} if args.jobs > 1 else {}
+    overrides: dict[str, Any] = {"ray_casting.threads": 1} if args.jobs > 1 else {}
     cases = [
         (args.data, map_name, args.noise, seed, recovery, args.kidnap_at, args.duration, overrides)
         for map_name in args.maps for seed in args.seeds for recovery in ((True, False) if args.without else (True,))

@@ -8,7 +8,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, TypeVar
 
-from localizer.maps import Map, load_map
+from localizer.core.grid_map import Map
+from localizer.io.maps import load_map
 
 T = TypeVar("T")
 

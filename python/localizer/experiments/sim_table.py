@@ -1,9 +1,9 @@
-"""Accuracy of the filter against simulated ground truth: the table of issue 6.
+"""Accuracy of the filter against simulated ground truth: the simulation table.
 
-For each map, noise level and seed: simulate a drive (:mod:`localizer.simulate`), replay it
-through the filter (:func:`localizer.replay.replay_log`, the loop of ``localizer run``) once
+For each map, noise level and seed: simulate a drive (:mod:`localizer.sim.simulator`), replay it
+through the filter (:func:`localizer.replay.replay`, the loop of ``localizer run``) once
 tracking from a Gaussian initial pose and once globally from a uniform cloud, and evaluate the
-trajectory (:mod:`localizer.evaluate`): time to convergence, position and heading RMSE after it.
+trajectory (:mod:`localizer.eval.evaluate`): time to convergence, position and heading RMSE after it.
 
     python -m localizer.experiments.sim_table [--maps basement wean] [--seeds 0 1 2] [--json rows.json] [--jobs 2]
 
@@ -24,15 +24,15 @@ from typing import Any
 
 import numpy as np
 
-from localizer.evaluate import Evaluation, evaluate
+from localizer.core.config import FilterConfig
+from localizer.core.grid_map import Map
+from localizer.eval.evaluate import Evaluation, evaluate
 from localizer.experiments.parallel import cached_map, run_cases
-from localizer.filter import FilterConfig
-from localizer.logs import LaserLayout
-from localizer.maps import Map
-from localizer.replay import ReplayResult, ReplayStep, replay_log
-from localizer.run_config import RunConfig
-from localizer.simulate import NOISE_LEVELS, SimulationConfig, simulate
-from localizer.trajectory import read_tum
+from localizer.io.cmu_log import read_cmu_log
+from localizer.io.records import LaserLayout
+from localizer.io.trajectory import read_tum
+from localizer.replay import ReplayResult, ReplayStep, replay
+from localizer.sim.simulator import NOISE_LEVELS, SimulationConfig, simulate
 
 #: The maps of the table, inside the shared data folder (``--data``; by default where it lies
 #: beside the project, seen from the project root).
@@ -47,25 +47,25 @@ MODES = ("tracking", "global")
 #: reproduced whatever the defaults become: the sensor model, gates and motion noise the table
 #: was measured with; 5000 particles, KLD-sampling up to 10 times as many; augmented MCL's
 #: recovery on; no clusters kept alive (``keep_modes`` came later, chosen on the Wean logs). The
-#: ray-casting range and the beam-model table's span are the simulated laser's
+#: ray-casting range is the simulated laser's, and the beam-model table spans it
 #: (:func:`laser_range_filter`).
 SIM_FILTER: dict[str, Any] = {
-    "method": "rm",
+    "ray_casting.method": "rm",
     "particles": 5000,
     "initial_particles_factor": 10.0,
-    "beams": 60,
-    "sigma_hit": 8.0,
-    "squash": 1 / 2.2,
-    "update_min_d": 0.05,
-    "update_min_a": 0.05,
-    "metres_per_cell": 0.05,
-    "odom_alpha1": 0.05,
-    "odom_alpha2": 0.05,
-    "odom_alpha3": 0.05,
-    "odom_alpha4": 0.01,
-    "recovery_alpha_slow": 0.001,
-    "recovery_alpha_fast": 0.1,
-    "keep_modes": 0,
+    "scan.beams": 60,
+    "beam.sigma_hit": 8.0,
+    "beam.squash": 1 / 2.2,
+    "update.min_d": 0.05,
+    "update.min_a": 0.05,
+    "beam.metres_per_cell": 0.05,
+    "odometry.alpha1": 0.05,
+    "odometry.alpha2": 0.05,
+    "odometry.alpha3": 0.05,
+    "odometry.alpha4": 0.01,
+    "recovery.alpha_slow": 0.001,
+    "recovery.alpha_fast": 0.1,
+    "resampling.keep_modes": 0,
 }
 #: ... and per mode. After a global initialization the cloud collapses onto the descendants of
 #: the few initial particles nearest the truth, and its offset from the truth (10-20 cm along a
@@ -76,14 +76,14 @@ MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"initial_pa
 
 
 def laser_range_filter(laser: LaserLayout, metres_per_cell: float) -> dict[str, Any]:
-    """Filter settings that see as far as ``laser``: ``max_range`` its saturation range, and a
-    beam-model table of ``metres_per_cell`` cells that spans it (``z_max >= max_range``).
+    """Filter settings that see as far as ``laser``: a beam-model table of ``metres_per_cell``
+    cells that spans its saturation range (``z_max >= max_range``); the range cap is the laser's.
 
     A shorter cap throws away what the far end of a corridor says about the position along it:
     with 20 m on the basement's longer corridors the estimate slipped along them by decimetres
     under "more" odometry noise.
     """
-    return {"max_range": laser.max_range, "table_width": int(np.ceil(laser.max_range / metres_per_cell)) + 1}
+    return {"beam.table_width": int(np.ceil(laser.max_range / metres_per_cell)) + 1}
 
 
 @dataclass(frozen=True)
@@ -129,15 +129,17 @@ def simulate_and_localize(
     sim = simulate(map, sim_config, seed=seed)
     sim.write(workdir)
     overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {})}
-    laser_range = laser_range_filter(sim_config.laser, overrides["metres_per_cell"])
-    config = RunConfig().with_filter(**{**laser_range, **overrides, "seed": seed, "laser_offset": sim_config.laser.offset}).filter
+    laser_range = laser_range_filter(sim_config.laser, overrides["beam.metres_per_cell"])
+    config = FilterConfig().updated({**laser_range, **overrides, "seed": seed})
     initial = None
     if mode == "tracking":
         # Start from a pose drawn from the filter's own initial Gaussian around the truth.
-        sigma = np.array([config.init_sigma_xy, config.init_sigma_xy, config.init_sigma_theta])
+        init = config.initialization
+        sigma = np.array([init.sigma_xy, init.sigma_xy, init.sigma_theta])
         initial = sim.scan_truth[0] + np.random.default_rng(seed).normal(0.0, sigma)
     tum = workdir / f"{mode}.tum"
-    result = replay_log(map, workdir / "log.log", config, laser=sim_config.laser, initial_pose=initial, tum_path=tum, on_scan=on_scan)
+    with read_cmu_log(workdir / "log.log", laser=sim_config.laser) as records:
+        result = replay(map, records, config, initial_pose=initial, tum_path=tum, on_scan=on_scan)
     return evaluate(*read_tum(workdir / "ground_truth.tum"), *read_tum(tum)), result, config
 
 
@@ -216,11 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each drive")
-    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="filter parameters for every run")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="filter parameters for every run (section.key=JSON, e.g. beam.sigma_hit=6)")
     parser.add_argument("--jobs", type=int, default=1, help="rows run in this many processes (each ray casts on one thread)")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     args = parser.parse_args(argv)
-    overrides: dict[str, Any] = {"threads": 1} if args.jobs > 1 else {}
+    overrides: dict[str, Any] = {"ray_casting.threads": 1} if args.jobs > 1 else {}
     for item in args.set:
         key, _, value = item.partition("=")
         overrides[key] = json.loads(value)

@@ -1,0 +1,204 @@
+"""The particle filter (Monte Carlo Localization, Probabilistic Robotics sections 4.3 and 8.3).
+
+State: particles (N, 3) and normalized weights (N,), numpy arrays owned by the filter. A step is
+``predict(odometry increment)`` (the motion model, :mod:`localizer.core.motion`) then
+``update(scan)`` (the selected sensor model, :mod:`localizer.core.sensors`; weights accumulated
+in log space and normalized after subtracting the maximum; resampling when the effective sample
+size drops below ``resampling.threshold * N``, :mod:`localizer.core.resampling`). Nothing loops
+over particles or beams in Python.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from localizer.core.config import FilterConfig
+from localizer.core.estimate import Estimate, estimate_pose
+from localizer.core.grid_map import Map
+from localizer.core.initialization import SpawnRegion, gaussian_cloud
+from localizer.core.motion import sample_motion
+from localizer.core.recovery import RecoveryRule
+from localizer.core.resampling import draw_counts, effective_sample_size, keep_modes, kld_count, resampler, should_resample
+from localizer.core.se2 import wrap_angle
+from localizer.core.sensors import SENSOR_MODELS
+
+
+class ParticleFilter:
+    """Monte Carlo Localization on a :class:`~localizer.core.grid_map.Map`.
+
+    Parameters
+    ----------
+    map : Map
+    config : FilterConfig, optional
+        Defaults to ``FilterConfig()``.
+    range_max : float
+        The laser's maximum range, metres (readings at or beyond it hit nothing); the sensor
+        model's cap unless ``scan.max_range`` overrides it.
+    caster : rangelib ray caster, optional
+        Share a caster that is already built (on ``map.grid``, capped at the sensor model's
+        range) with a sensor model that casts rays.
+
+    Attributes
+    ----------
+    particles : ndarray, shape (N, 3)
+        ``(x, y, theta)``, metres and radians, heading in ``[-pi, pi)``.
+    weights : ndarray, shape (N,)
+        Normalized weights.
+    ess : float
+        Effective sample size after the last update (before its resampling).
+    weight_resets : int
+        How many updates found no particle with a finite, positive weight and reset the weights
+        to uniform.
+    resamples : int
+        How many updates resampled.
+    recovery : RecoveryRule
+        Augmented MCL's likelihood averages (``recovery`` section).
+    injected : int
+        How many random particles augmented MCL has injected.
+    sensor_model
+        The selected sensor model (``log_weights``).
+    """
+
+    def __init__(self, map: Map, config: FilterConfig | None = None, *, range_max: float, caster: Any = None) -> None:
+        self.map = map
+        self.config = config if config is not None else FilterConfig()
+        cfg = self.config
+        n = cfg.particles
+        self.rng = np.random.default_rng(cfg.seed)
+        self.max_range = cfg.scan.range_cap(range_max)
+        self.sensor_model = SENSOR_MODELS[cfg.sensor_model].build(
+            map, cfg.sensor, max_range=self.max_range, ray_casting=cfg.ray_casting, caster=caster
+        )
+        self._resample = resampler(cfg.resampler)
+        self.particles = np.zeros((n, 3))
+        self.weights = np.full(n, 1.0 / n)
+        self.ess = float(n)
+        self.weight_resets = 0
+        self.resamples = 0
+        self.injected = 0
+        self.recovery = RecoveryRule(cfg.recovery)
+        self._spawn: SpawnRegion | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of particles (KLD-sampling changes it at each resampling)."""
+        return len(self.particles)
+
+    def _set(self, particles: np.ndarray) -> None:
+        particles[:, 2] = wrap_angle(particles[:, 2])
+        self.particles = particles
+        self.weights = np.full(self.n, 1.0 / self.n)
+        self.ess = float(self.n)
+
+    @property
+    def spawn_region(self) -> SpawnRegion:
+        """Where random particles go (built on first use: a distance transform of the map)."""
+        if self._spawn is None:
+            self._spawn = SpawnRegion(self.map, self.config.initialization.clearance)
+        return self._spawn
+
+    def random_poses(self, count: int) -> np.ndarray:
+        """``count`` poses (count, 3) uniform over the :attr:`spawn_region`, any heading."""
+        return self.spawn_region.random_poses(count, self.rng)
+
+    def initialize_global(self) -> None:
+        """``max_particles`` particles uniform over the free space where the robot fits, any heading."""
+        self._set(self.random_poses(self.config.max_particles))
+
+    def initialize_pose(self, pose: np.ndarray, cov: np.ndarray | None = None) -> None:
+        """Particles Gaussian around ``pose`` (3,) with covariance ``cov`` (3, 3).
+
+        The default covariance is ``initialization``'s (:meth:`InitParams.covariance`).
+        """
+        cov = self.config.initialization.covariance() if cov is None else cov
+        self._set(gaussian_cloud(pose, cov, self.n, self.rng))
+
+    def predict(self, delta: np.ndarray) -> None:
+        """Move the particles by the odometry increment ``delta`` (3,), ``relative(odom_prev, odom_now)``."""
+        self.particles = sample_motion(self.particles, delta, self.config.motion, self.rng)
+
+    def update(self, ranges: np.ndarray, angles: np.ndarray, *, laser_pose: np.ndarray, range_min: float = 0.0) -> None:
+        """Weigh the particles by a scan, then resample if the ESS is low.
+
+        Parameters
+        ----------
+        ranges : array_like, shape (n,)
+            Measured ranges, metres (non-finite = no reading).
+        angles : array_like, shape (n,)
+            Beam angles relative to the laser heading, radians.
+        laser_pose : array_like, shape (3,)
+            The laser's mount pose in the robot frame, metres and radians.
+        range_min : float
+            Readings below it are no readings, metres.
+        """
+        observed, beam_angles = self.config.scan.select(ranges, angles, range_min, self.max_range)
+        log_w = self.sensor_model.log_weights(self.particles, observed, beam_angles, laser_pose)
+        with np.errstate(divide="ignore"):
+            log_w += np.log(self.weights)  # weights carry over when the last update did not resample
+        log_w[np.isnan(log_w)] = -np.inf
+        best = log_w.max()
+        if not np.isfinite(best):
+            self.weight_resets += 1
+            self.weights = np.full(self.n, 1.0 / self.n)
+        else:
+            weights = np.exp(log_w - best)
+            total = weights.sum()
+            self.weights = weights / total
+            if self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
+                self.recovery.observe(best + np.log(total), int(np.isfinite(observed).sum()), self.sensor_model.squash)
+        self.ess = effective_sample_size(self.weights)
+        if should_resample(self.ess, self.n, self.config.resampling.threshold):
+            self.resample()
+
+    @property
+    def injection_probability(self) -> float:
+        """Augmented MCL's share of random particles at the next resampling (:class:`RecoveryRule`)."""
+        return self.recovery.injection_probability
+
+    def _inject(self, particles: np.ndarray) -> np.ndarray:
+        return self.recovery.inject(particles, self.random_poses, self.rng)
+
+    def resample(self) -> None:
+        """Draw a new particle set with the configured resampler.
+
+        The count is KLD-sampling's when ``initial_particles_factor`` exceeds 1: :func:`kld_count`
+        of a ``max_particles`` draw with augmented MCL's share injected, so that a lost filter
+        searches with up to ``max_particles`` (Fox 2003 counts the bins of the new sample, random
+        particles included). Light clusters are then topped up (:func:`keep_modes`, the one case
+        where the new weights are not all equal), and augmented MCL replaces an
+        ``injection_probability`` share of the drawn particles by random free-space poses.
+        """
+        cfg = self.config
+        res, cells = cfg.resampling, cfg.estimate.cells
+        count = self.n
+        if cfg.max_particles > cfg.particles:
+            if self.injection_probability > 0:
+                largest = self.particles[self._resample(self.weights, cfg.max_particles, self.rng)]
+                self._inject(largest)
+            else:  # the bins a draw fills are those of the particles it picked: each one once will do
+                picked = draw_counts(cfg.resampler, self.weights, cfg.max_particles, self.rng)
+                largest = self.particles[np.flatnonzero(picked)]
+            count = kld_count(largest, (cells[0], cells[0], cells[1]), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
+        indices = self._resample(self.weights, count, self.rng)
+        weights = None
+        if res.keep_modes > 0:
+            indices, weights = keep_modes(
+                self.particles, self.weights, indices, cells, res, cfg.particles, self._resample, self.rng
+            )
+        count = len(indices)
+        particles = self.particles[indices]
+        replaced = self._inject(particles)
+        if replaced.size and weights is not None:  # a random particle weighs as much as an average one
+            weights[replaced] = 1.0 / count
+            weights /= weights.sum()
+        self.injected += replaced.size
+        self.particles = particles
+        self.weights = np.full(count, 1.0 / count) if weights is None else weights
+        self.resamples += 1
+
+    def estimate(self) -> Estimate:
+        """The pose estimate (``estimate`` section) and its covariance."""
+        est = self.config.estimate
+        return estimate_pose(self.particles, self.weights, est.estimator, est.cluster_xy, est.cluster_theta)

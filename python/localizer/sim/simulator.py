@@ -1,0 +1,457 @@
+"""A simulated robot with ground truth: a drive through a map, wheel odometry, laser scans.
+
+Real logs have no ground truth; this gives it. The robot drives a smooth path through the map's
+free space (waypoints joined by shortest paths that keep clear of walls, smoothed, followed with
+bounded speed and turn rate), its odometry drifts like wheel odometry, and its laser readings are
+the exact ray-cast ranges (Bresenham, which is exact) with the beam model's own mixture of noise.
+The result is written as a CMU log that ``localizer run`` replays unchanged, plus the true poses
+in the TUM format.
+
+Noise levels (``NOISE_LEVELS``; "none", "some", "more"), per odometry increment of distance
+``d`` (m) and rotation ``r`` (rad) and per laser reading:
+
+======================  ======  ======  ======
+parameter               none    some    more
+======================  ======  ======  ======
+sigma_trans  m/sqrt(m)  0       0.02    0.05
+sigma_lateral m/sqrt(m) 0       0.01    0.03
+sigma_rot    rad/sqrt(rad) 0    0.03    0.08
+sigma_rot_per_m rad/sqrt(m) 0   0.01    0.03
+scale_bias              0       0.01    0.03
+rotation_bias           0       0.01    0.03
+range sigma  m          0       0.02    0.05
+short / max / random    0       .03/.01/.01  .06/.03/.03
+======================  ======  ======  ======
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rangelib
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
+
+from localizer.core.grid_map import Map
+from localizer.core.se2 import compose, relative, wrap_angle
+from localizer.errors import LocalizerError
+from localizer.io.cmu_log import CMU_LASER, write_cmu_log
+from localizer.io.records import LaserLayout, Odometry, Record
+from localizer.io.trajectory import write_tum
+
+
+@dataclass(frozen=True)
+class OdometryNoise:
+    """Drift of simulated wheel odometry.
+
+    Each true increment ``(dx, dy, dtheta)`` (robot frame of the previous pose), of distance
+    ``d = hypot(dx, dy)``, is reported as::
+
+        dx'     = (1 + scale_bias) dx + N(0, sigma_trans^2 d)
+        dy'     = (1 + scale_bias) dy + N(0, sigma_lateral^2 d)
+        dtheta' = (1 + rotation_bias) dtheta + N(0, sigma_rot^2 |dtheta| + sigma_rot_per_m^2 d)
+
+    Variances grow in proportion to the motion, so the error is a random walk in the distance
+    and angle travelled (independent slips), the same at any odometry rate; the biases (a wheel
+    radius and a wheel base off by a fraction) make it drift systematically.
+
+    Attributes
+    ----------
+    sigma_trans, sigma_lateral : float
+        m / sqrt(m).
+    sigma_rot : float
+        rad / sqrt(rad).
+    sigma_rot_per_m : float
+        rad / sqrt(m).
+    scale_bias, rotation_bias : float
+        Relative errors of distance and rotation.
+    """
+
+    sigma_trans: float = 0.0
+    sigma_lateral: float = 0.0
+    sigma_rot: float = 0.0
+    sigma_rot_per_m: float = 0.0
+    scale_bias: float = 0.0
+    rotation_bias: float = 0.0
+
+    def apply(self, deltas: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Noisy increments from true ones, both shape (M, 3), robot frame, metres and radians."""
+        deltas = np.asarray(deltas, dtype=float).reshape(-1, 3)
+        d = np.hypot(deltas[:, 0], deltas[:, 1])
+        r = np.abs(deltas[:, 2])
+        noise = rng.standard_normal(deltas.shape)
+        return np.column_stack(
+            [
+                (1 + self.scale_bias) * deltas[:, 0] + self.sigma_trans * np.sqrt(d) * noise[:, 0],
+                (1 + self.scale_bias) * deltas[:, 1] + self.sigma_lateral * np.sqrt(d) * noise[:, 1],
+                (1 + self.rotation_bias) * deltas[:, 2]
+                + np.sqrt(self.sigma_rot**2 * r + self.sigma_rot_per_m**2 * d) * noise[:, 2],
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class ScanNoise:
+    """Laser noise drawn from the beam model's mixture (Probabilistic Robotics, section 6.3).
+
+    Each reading is, independently: with probability ``short_rate`` a short reading (an unmapped
+    obstacle) drawn from the linear ``p_short(z) = 2 (1 - z/d) / d`` on ``[0, d]``; with
+    ``max_rate`` a dropout reading ``max_range``; with ``random_rate`` uniform on
+    ``[0, max_range]``; otherwise the exact range ``d`` plus ``N(0, sigma^2)`` (a beam that hits
+    nothing reads ``max_range``). Readings are clipped to ``[0, max_range]``.
+
+    Attributes
+    ----------
+    sigma : float
+        Metres.
+    short_rate, max_rate, random_rate : float
+        Probabilities per reading.
+    """
+
+    sigma: float = 0.0
+    short_rate: float = 0.0
+    max_rate: float = 0.0
+    random_rate: float = 0.0
+
+    def __post_init__(self) -> None:
+        rates = (self.short_rate, self.max_rate, self.random_rate)
+        if self.sigma < 0 or min(rates) < 0 or sum(rates) > 1:
+            raise LocalizerError(f"scan noise needs sigma >= 0 and rates >= 0 summing to <= 1, got {self}")
+
+    def apply(self, exact: np.ndarray, max_range: float, rng: np.random.Generator) -> np.ndarray:
+        """Noisy readings from exact ranges, any shape, metres."""
+        exact = np.asarray(exact, dtype=float)
+        hit = exact < max_range
+        z = np.where(hit, exact + self.sigma * rng.standard_normal(exact.shape), max_range)
+        u = rng.random(exact.shape)
+        short = u < self.short_rate
+        dropout = (u >= self.short_rate) & (u < self.short_rate + self.max_rate)
+        rand = (u >= self.short_rate + self.max_rate) & (u < self.short_rate + self.max_rate + self.random_rate)
+        # Inverse CDF of the linear p_short on [0, d]: z = d (1 - sqrt(v)).
+        z = np.where(short & hit, exact * (1.0 - np.sqrt(rng.random(exact.shape))), z)
+        z = np.where(dropout, max_range, z)
+        z = np.where(rand, rng.uniform(0.0, max_range, exact.shape), z)
+        return np.clip(z, 0.0, max_range)
+
+
+NOISE_LEVELS: dict[str, tuple[OdometryNoise, ScanNoise]] = {
+    "none": (OdometryNoise(), ScanNoise()),
+    "some": (
+        OdometryNoise(0.02, 0.01, 0.03, 0.01, 0.01, 0.01),
+        ScanNoise(0.02, 0.03, 0.01, 0.01),
+    ),
+    "more": (
+        OdometryNoise(0.05, 0.03, 0.08, 0.03, 0.03, 0.03),
+        ScanNoise(0.05, 0.06, 0.03, 0.03),
+    ),
+}
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """What to simulate.
+
+    Attributes
+    ----------
+    duration : float
+        Seconds of driving.
+    speed : float
+        Top speed, m/s (the robot slows down in turns to keep ``max_turn_rate``).
+    max_turn_rate : float
+        rad/s.
+    clearance : float
+        Least distance from the robot centre to any non-free cell along the path, metres.
+    odometry_rate, scan_rate : float
+        Hz. Scans fall halfway between odometry readings.
+    laser : LaserLayout
+        Beams, field of view, offset in the robot frame, max range (default: the CMU robot's).
+    odometry_noise : OdometryNoise
+    scan_noise : ScanNoise
+    kidnap_at : float or None
+        Time (s) at which the robot is teleported to a random free pose, unseen by the odometry.
+    """
+
+    duration: float = 60.0
+    speed: float = 1.0
+    max_turn_rate: float = 1.0
+    clearance: float = 0.4
+    odometry_rate: float = 40.0
+    scan_rate: float = 10.0
+    laser: LaserLayout = CMU_LASER
+    odometry_noise: OdometryNoise = field(default_factory=lambda: NOISE_LEVELS["some"][0])
+    scan_noise: ScanNoise = field(default_factory=lambda: NOISE_LEVELS["some"][1])
+    kidnap_at: float | None = None
+
+    @classmethod
+    def with_noise(cls, level: str, **kwargs: object) -> "SimulationConfig":
+        """Config with the odometry and scan noise of a named level ("none", "some", "more")."""
+        if level not in NOISE_LEVELS:
+            raise LocalizerError(f"unknown noise level {level!r}; choose one of {', '.join(NOISE_LEVELS)}")
+        odometry_noise, scan_noise = NOISE_LEVELS[level]
+        return cls(odometry_noise=odometry_noise, scan_noise=scan_noise, **kwargs)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """A simulated run; events (odometry readings and scans) in time order.
+
+    Attributes
+    ----------
+    times : ndarray, shape (M,)
+        Event times, seconds.
+    is_scan : ndarray, shape (M,), bool
+        Whether each event is a scan (else an odometry reading).
+    truth : ndarray, shape (M, 3)
+        True robot-centre pose at each event, map frame.
+    odometry : ndarray, shape (M, 3)
+        Odometry pose at each event, odometry frame (starts at (0, 0, 0)).
+    ranges : ndarray, shape (S, K)
+        Readings of the scans (S = is_scan.sum()), metres.
+    config : SimulationConfig
+    """
+
+    times: np.ndarray
+    is_scan: np.ndarray
+    truth: np.ndarray
+    odometry: np.ndarray
+    ranges: np.ndarray
+    config: SimulationConfig
+
+    @property
+    def scan_times(self) -> np.ndarray:
+        """(S,) seconds."""
+        return self.times[self.is_scan]
+
+    @property
+    def scan_truth(self) -> np.ndarray:
+        """(S, 3) true robot-centre poses at the scans."""
+        return self.truth[self.is_scan]
+
+    def records(self) -> Iterator[Record]:
+        """The run as records: an ``Odometry`` or ``Scan`` per event."""
+        laser = self.config.laser
+        scan = 0
+        for t, is_scan, pose in zip(self.times, self.is_scan, self.odometry):
+            if is_scan:
+                yield laser.scan(float(t), self.ranges[scan], pose)
+                scan += 1
+            else:
+                yield Odometry(float(t), pose)
+
+    def write(self, out_dir: str | Path) -> None:
+        """Write ``log.log`` (CMU format), ``ground_truth.tum`` (true pose at each scan time) and
+        ``simulation.json`` (the configuration, including the laser layout) into ``out_dir``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        write_cmu_log(out / "log.log", self.records())
+        write_tum(out / "ground_truth.tum", self.scan_times, self.scan_truth)
+        (out / "simulation.json").write_text(json.dumps(asdict(self.config), indent=2) + "\n")
+
+
+# --- The path --------------------------------------------------------------------------------
+
+
+def _neighbours(array: np.ndarray, dr: int, dc: int) -> tuple[np.ndarray, np.ndarray]:
+    """Views of a 2D array at every ``(r, c)`` and at ``(r + dr, c + dc)``, for the pairs inside it."""
+    h, w = array.shape
+    r0, r1 = max(0, -dr), h - max(0, dr)
+    c0, c1 = max(0, -dc), w - max(0, dc)
+    return array[r0:r1, c0:c1], array[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+
+
+@dataclass(frozen=True)
+class _Roadmap:
+    """The free space as a graph of coarse cells at least ``clearance`` from any non-free cell."""
+
+    map: Map
+    distance: np.ndarray  # (H, W) distance of each map cell to the nearest non-free cell, metres
+    factor: int  # fine cells per coarse cell, along each axis
+    clearance: np.ndarray  # (h, w) least clearance in each coarse cell, metres
+    nodes: np.ndarray  # (V,) flat coarse indices of the graph's nodes (one connected component)
+    graph: sparse.csr_matrix  # (V, V) edge costs
+
+    @classmethod
+    def build(cls, map: Map, clearance: float, cell: float = 0.1, preferred: float = 1.0) -> "_Roadmap":
+        fine = ndimage.distance_transform_edt(map.free) * map.resolution
+        f = max(1, int(round(cell / map.resolution)))
+        h, w = fine.shape[0] // f, fine.shape[1] // f
+        coarse = fine[: h * f, : w * f].reshape(h, f, w, f).min(axis=(1, 3))
+        labels, count = ndimage.label(coarse >= clearance, structure=np.ones((3, 3)))
+        if count == 0:
+            raise LocalizerError(f"the map has no free space {clearance} m clear of walls to drive in")
+        largest = 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+        safe = labels == largest
+        index = -np.ones((h, w), dtype=np.int64)
+        nodes = np.flatnonzero(safe)
+        index.ravel()[nodes] = np.arange(len(nodes))
+        # Edges cost their length times a penalty for passing closer than `preferred` to walls,
+        # so shortest paths keep to the middle of corridors and doorways.
+        penalty = preferred / np.clip(coarse, 1e-6, preferred)
+        rows, cols, costs = [], [], []
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            a, b = _neighbours(index, dr, dc)
+            pa, pb = _neighbours(penalty, dr, dc)
+            both = (a >= 0) & (b >= 0)
+            rows.append(a[both])
+            cols.append(b[both])
+            costs.append(np.hypot(dr, dc) * f * map.resolution * 0.5 * (pa[both] + pb[both]))
+        n = len(nodes)
+        graph = sparse.coo_matrix((np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        return cls(map, fine, f, coarse, nodes, graph.tocsr())
+
+    def world(self, node: np.ndarray) -> np.ndarray:
+        """World (x, y) of the centres of graph nodes (V',) -> (V', 2)."""
+        r, c = np.divmod(self.nodes[node], self.clearance.shape[1])
+        return self.map.cell_to_world(np.column_stack([(c + 0.5) * self.factor, (r + 0.5) * self.factor]))
+
+    def open_nodes(self, open_space: float = 0.8) -> np.ndarray:
+        """(V,) bool: nodes with ``open_space`` metres of clearance (or the clearest quarter, if
+        the map has little such space): waypoints away from walls."""
+        clear = self.clearance.ravel()[self.nodes]
+        return clear >= min(open_space, np.quantile(clear, 0.75))
+
+    def random_node(self, rng: np.random.Generator) -> int:
+        """A random open node."""
+        return int(rng.choice(np.flatnonzero(self.open_nodes())))
+
+    def route(self, start: int, length: float, rng: np.random.Generator, leg: tuple[float, float] = (5.0, 25.0)) -> np.ndarray:
+        """A polyline (P, 2), world metres, at least ``length`` long: shortest paths from ``start``
+        through random waypoints, each ``leg`` metres of path cost from the previous one."""
+        points = [self.world(np.array([start]))]
+        total, node = 0.0, start
+        open_nodes = self.open_nodes()
+        while total < length:
+            cost, predecessors = csgraph.dijkstra(self.graph, directed=False, indices=node, return_predecessors=True)
+            candidates = np.flatnonzero(open_nodes & (cost >= leg[0]) & (cost <= leg[1]))
+            if len(candidates) == 0:
+                candidates = np.flatnonzero(np.isfinite(cost) & (cost > 0))
+                if len(candidates) == 0:
+                    raise LocalizerError("the map's free space is too small to drive in")
+            goal = int(rng.choice(candidates))
+            path = [goal]
+            while path[-1] != node:
+                path.append(int(predecessors[path[-1]]))
+            xy = self.world(np.array(path[::-1][1:]))
+            total += float(np.sum(np.linalg.norm(np.diff(np.vstack([points[-1][-1:], xy]), axis=0), axis=1)))
+            points.append(xy)
+            node = goal
+        return np.vstack(points)
+
+
+def _smooth(polyline: np.ndarray, sigma: float, spacing: float) -> np.ndarray:
+    """Resample a polyline (P, 2) every ``spacing`` metres and smooth it with a Gaussian of
+    ``sigma`` metres of arc length -> (Q, 2)."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
+    samples = np.arange(0.0, s[-1], spacing)
+    xy = np.column_stack([np.interp(samples, s, polyline[:, 0]), np.interp(samples, s, polyline[:, 1])])
+    if sigma > 0:
+        xy = ndimage.gaussian_filter1d(xy, sigma / spacing, axis=0, mode="nearest")
+    return xy
+
+
+def _timed(xy: np.ndarray, speed: float, max_turn_rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Poses along a smooth path with the heading of its tangent, and the time the robot needs to
+    reach each: every step takes long enough for both the top speed and the top turn rate (so the
+    robot slows in bends and turns in place where the path reverses).
+
+    Returns
+    -------
+    times : (Q,) seconds from the start; poses : (Q, 3) with the heading unwrapped.
+    """
+    step = np.diff(xy, axis=0)
+    direction = np.unwrap(np.arctan2(step[:, 1], step[:, 0]))
+    # At each point the mean direction of the segments before and after it: the chord of an arc
+    # runs along the mean of the tangents at its ends, so the robot moves along its heading.
+    heading = np.concatenate([direction[:1], (direction[:-1] + direction[1:]) / 2, direction[-1:]])
+    dt = np.maximum(np.linalg.norm(step, axis=1) / speed, np.abs(np.diff(heading)) / max_turn_rate)
+    return np.concatenate([[0.0], np.cumsum(dt)]), np.column_stack([xy, heading])
+
+
+def _drive(roadmap: _Roadmap, start: int, config: SimulationConfig, duration: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A timed smooth path from a roadmap node lasting at least ``duration`` seconds: (times, poses)."""
+    length = config.speed * duration * 1.2 + 1.0
+    margin = roadmap.map.resolution  # distances are measured between cell centres
+    while True:
+        polyline = roadmap.route(start, length, rng)
+        # Smoothing cuts corners: use the widest smoothing that keeps the clearance.
+        for sigma in (0.6, 0.3, 0.15, 0.0):
+            xy = _smooth(polyline, sigma, spacing=0.02)
+            rows, cols, inside = roadmap.map.cell_index(xy)
+            if np.all(inside) and roadmap.distance[rows, cols].min() >= config.clearance - margin:
+                break
+        times, poses = _timed(xy, config.speed, config.max_turn_rate)
+        if times[-1] >= duration:
+            return times, poses
+        length *= 2
+
+
+def _sample(times: np.ndarray, poses: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Poses (M, 3) at times ``at`` by linear interpolation (heading unwrapped, then wrapped)."""
+    out = np.column_stack([np.interp(at, times, poses[:, k]) for k in range(3)])
+    out[:, 2] = wrap_angle(out[:, 2])
+    return out
+
+
+def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int = 0) -> Simulation:
+    """Simulate a drive through ``map``.
+
+    Parameters
+    ----------
+    map : Map
+    config : SimulationConfig
+    seed : int
+        Seeds the path, the noise and the kidnapping; the same seed gives the same run.
+
+    Returns
+    -------
+    Simulation
+    """
+    if config.duration <= 0 or config.speed <= 0 or config.max_turn_rate <= 0:
+        raise LocalizerError("duration, speed and max turn rate must be positive")
+    if config.odometry_rate <= 0 or config.scan_rate <= 0:
+        raise LocalizerError("odometry and scan rates must be positive")
+    rng = np.random.default_rng(seed)
+    roadmap = _Roadmap.build(map, config.clearance)
+    odometry_times = np.arange(0.0, config.duration, 1.0 / config.odometry_rate)
+    scan_times = np.arange(0.5 / config.odometry_rate, config.duration, 1.0 / config.scan_rate)
+    times = np.concatenate([odometry_times, scan_times])
+    order = np.argsort(times, kind="stable")
+    times = times[order]
+    is_scan = order >= len(odometry_times)
+
+    kidnap = config.kidnap_at
+    if kidnap is not None and not 0 < kidnap < config.duration:
+        raise LocalizerError(f"kidnap time {kidnap} s is not within the drive (0, {config.duration}) s")
+    first = config.duration if kidnap is None else kidnap
+    path_t, path_poses = _drive(roadmap, roadmap.random_node(rng), config, first, rng)
+    truth = _sample(path_t, path_poses, times)
+    teleported = np.zeros(len(times), dtype=bool)
+    if kidnap is not None:
+        after = times >= kidnap
+        path_t, path_poses = _drive(roadmap, roadmap.random_node(rng), config, config.duration - kidnap, rng)
+        truth[after] = _sample(path_t + kidnap, path_poses, times[after])
+        teleported[np.argmax(after)] = True
+
+    deltas = relative(truth[:-1], truth[1:])
+    deltas[teleported[1:]] = 0.0  # the odometry does not see the teleport
+    reported = config.odometry_noise.apply(deltas, rng)
+    odometry = _accumulate(reported)
+
+    laser = config.laser
+    caster = rangelib.Bresenham(map.grid, laser.max_range)
+    exact = caster.calc_range_repeat_angles(compose(truth[is_scan], np.asarray(laser.offset, float)), laser.angles()).astype(float)
+    ranges = config.scan_noise.apply(exact, laser.max_range, rng)
+    return Simulation(times, is_scan, truth, odometry, ranges, config)
+
+
+def _accumulate(deltas: np.ndarray) -> np.ndarray:
+    """Poses from (0, 0, 0) by composing increments (M-1, 3) one after the other -> (M, 3)."""
+    heading = np.concatenate([[0.0], np.cumsum(deltas[:, 2])])
+    # Each increment rotated into the odometry frame by the heading before it.
+    steps = compose(np.column_stack([np.zeros((len(deltas), 2)), heading[:-1]]), deltas)
+    xy = np.vstack([[0.0, 0.0], np.cumsum(steps[:, :2], axis=0)])
+    return np.column_stack([xy, wrap_angle(heading)])

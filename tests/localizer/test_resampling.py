@@ -1,0 +1,138 @@
+"""Each resampler is unbiased; ESS and the resampling rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from localizer.errors import LocalizerError
+from localizer.core.resampling import RESAMPLERS, draw_counts, effective_sample_size, resampler, should_resample
+
+WEIGHTS = np.array([0.3, 0.05, 0.0, 0.15, 0.25, 0.01, 0.04, 0.2])
+
+
+@pytest.mark.parametrize("name", sorted(RESAMPLERS))
+def test_counts_proportional_to_weights(name):
+    sample = resampler(name)
+    rng = np.random.default_rng(11)
+    n, repeats = 20, 4000
+    counts = np.zeros(len(WEIGHTS))
+    for _ in range(repeats):
+        index = sample(WEIGHTS, n, rng)
+        assert index.shape == (n,) and index.min() >= 0 and index.max() < len(WEIGHTS)
+        counts += np.bincount(index, minlength=len(WEIGHTS))
+    mean = counts / repeats
+    # Five standard errors of the multinomial (the largest variance of the four).
+    bound = 5 * np.sqrt(n * WEIGHTS * (1 - WEIGHTS) / repeats) + 1e-12
+    assert np.all(np.abs(mean - n * WEIGHTS) <= bound), (mean, n * WEIGHTS)
+    assert counts[2] == 0  # a zero weight is never drawn
+
+
+@pytest.mark.parametrize("name", ["systematic", "residual"])
+def test_low_variance_samplers_keep_the_integer_part(name):
+    rng = np.random.default_rng(12)
+    n = 37
+    for _ in range(200):
+        counts = np.bincount(resampler(name)(WEIGHTS, n, rng), minlength=len(WEIGHTS))
+        assert np.all(counts >= np.floor(n * WEIGHTS))
+        if name == "systematic":
+            assert np.all(counts <= np.ceil(n * WEIGHTS))
+
+
+class FixedOffset:
+    """A generator stand-in whose uniform draws are all ``value`` (positions on exact ties)."""
+
+    def __init__(self, value: float) -> None:
+        self.value = value
+
+    def random(self, size: int | None = None):
+        return self.value if size is None else np.full(size, self.value)
+
+
+def by_definition(name: str, weights: np.ndarray, n: int, rng) -> np.ndarray:
+    """The sorted samplers as written in Probabilistic Robotics: form the positions, locate each."""
+    cumulative = np.cumsum(weights)
+    cumulative /= cumulative[-1]
+    offsets = rng.random() if name == "systematic" else rng.random(n)
+    positions = (offsets + np.arange(n)) / n
+    return np.minimum(np.searchsorted(cumulative, positions, side="right"), len(weights) - 1)
+
+
+@pytest.mark.parametrize("name", ["systematic", "stratified"])
+def test_sorted_samplers_pick_exactly_what_their_definition_picks(name):
+    """They locate the positions without forming (systematic) or searching each one; the
+    indices must still be the definition's, ties on interval ends and empty intervals included."""
+    rng = np.random.default_rng(13)
+    for trial in range(600):
+        weights = rng.random(int(rng.integers(1, 300))) ** rng.uniform(0.2, 8)
+        weights[rng.random(len(weights)) < 0.3] = 0.0
+        weights[0] += weights.sum() == 0
+        if trial % 3 == 0:
+            weights = np.round(weights * 8) / 8 + 1 / 8  # cumulative weights on multiples of 1 / 8
+        n = int(rng.integers(1, 2000))
+        seed = int(rng.integers(1 << 30))
+        got = resampler(name)(weights, n, np.random.default_rng(seed))
+        np.testing.assert_array_equal(got, by_definition(name, weights, n, np.random.default_rng(seed)))
+    for offset in (0.0, 0.5, np.nextafter(1.0, 0.0)):  # positions on interval ends; one rounding to 1
+        for n in (4, 8, 12, 1000):
+            got = resampler(name)(np.full(4, 0.25), n, FixedOffset(offset))
+            np.testing.assert_array_equal(got, by_definition(name, np.full(4, 0.25), n, FixedOffset(offset)))
+    # An interval ending on a position as it rounds, or an ulp either side of one: where the
+    # closed form for the systematic positions is off by one until corrected.
+    checked = 0
+    for _ in range(3000):
+        n, offset = int(rng.integers(1, 5000)), float(rng.integers(0, 8)) / 8 if rng.random() < 0.5 else rng.random()
+        end = (offset + int(rng.integers(0, n))) / n
+        end = [end, np.nextafter(end, 0.0), np.nextafter(end, 2.0)][int(rng.integers(0, 3))]
+        weights = np.array([end, 1.0 - end])
+        if not 0.0 < end < 1.0 or np.cumsum(weights)[-1] != 1.0:
+            continue  # the cumulative weights would not be `end` itself
+        checked += 1
+        got = resampler(name)(weights, n, FixedOffset(offset))
+        np.testing.assert_array_equal(got, by_definition(name, weights, n, FixedOffset(offset)))
+    assert checked > 1000
+
+
+@pytest.mark.parametrize("name", sorted(RESAMPLERS))
+def test_draw_counts_are_the_counts_of_the_same_draw(name):
+    rng = np.random.default_rng(14)
+    for _ in range(50):
+        weights = rng.random(int(rng.integers(1, 500))) ** 3
+        n, seed = int(rng.integers(1, 50000)), int(rng.integers(1 << 30))
+        counts = draw_counts(name, weights, n, np.random.default_rng(seed))
+        drawn = resampler(name)(weights, n, np.random.default_rng(seed))
+        np.testing.assert_array_equal(counts, np.bincount(drawn, minlength=len(weights)))
+
+
+def test_unnormalized_rounding_never_overflows():
+    weights = np.full(1000, 1e-3) * (1 + 1e-12)  # sums slightly over 1
+    for name in RESAMPLERS:
+        assert resampler(name)(weights, 1000, np.random.default_rng(0)).max() < 1000
+
+
+@pytest.mark.parametrize("name", sorted(RESAMPLERS))
+def test_any_positive_scale_of_the_weights_draws_the_same(name):
+    weights = np.random.default_rng(15).random(200)
+    for scale in (1e-300, 1.0 / weights.sum(), 7.0, 1e300):
+        draw = resampler(name)(weights * scale, 500, np.random.default_rng(3))
+        assert draw.shape == (500,) and draw.min() >= 0 and draw.max() < 200
+    counts = np.bincount(resampler(name)(weights * 1e6, 100_000, np.random.default_rng(4)), minlength=200)
+    np.testing.assert_allclose(counts / 100_000, weights / weights.sum(), atol=0.003)
+
+
+def test_effective_sample_size():
+    assert effective_sample_size(np.full(50, 1 / 50)) == pytest.approx(50)
+    assert effective_sample_size(np.eye(1, 50)[0]) == pytest.approx(1)
+    assert effective_sample_size(np.r_[np.full(10, 0.1), np.zeros(40)]) == pytest.approx(10)
+
+
+def test_resample_rule():
+    assert should_resample(49.0, 100, 0.5)
+    assert not should_resample(50.0, 100, 0.5)
+    assert should_resample(99.9, 100, 1.0)
+    assert not should_resample(0.5, 100, 0.0)
+
+
+def test_unknown_resampler():
+    with pytest.raises(LocalizerError, match="unknown resampler"):
+        resampler("bogus")

@@ -1,0 +1,92 @@
+"""The default configuration on the real Wean Hall logs, 3 seeds each (issue 5).
+
+What holds for every seed (0, 1, 2) of both logs: global localization converges, every seed of
+a log ends in the same place, and after convergence the trajectory runs inside the map's free
+space and the scans fit the map as well as the map allows. Issue 5's own fit rule (70% of the
+beams within 20 cm in 95% of the scans) is out of reach of any pose: the Wean map draws walls
+~20 cm thicker than the scans see them (the median reading minus cast range), which a test
+below shows instead (BENCHMARKS.md, "The Wean Hall logs").
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from localizer.experiments.log_benchmark import MIN_AGREEMENT, MIN_SCAN_SHARE
+from localizer.io.maps import load_map
+from localizer.io.cmu_log import read_cmu_log
+from localizer.replay import ReplayResult, replay as replay_records
+from localizer.run_config import RunConfig
+from localizer.eval.scan_fit import FitReport, ScanFit, search_grid
+from shared_data import DATA as SHARED
+
+DATA = SHARED / "cmu-wean"
+LOGS = ["robotdata1.log.gz", "robotdata2.log.gz"]
+SEEDS = [0, 1, 2]
+SAME_PLACE = 0.5  # metres between the final poses of any two seeds
+# The map-capped fit: once the median residual (the walls' extra thickness) is taken off the
+# readings, the median scan has 0.46-0.61 of its beams within 20 cm (10 seeds each log).
+MIN_CORRECTED_AGREEMENT = 0.4
+
+
+@lru_cache(maxsize=None)
+def wean():
+    return load_map(DATA / "wean.dat.gz")
+
+
+@lru_cache(maxsize=None)
+def replay(log: str, seed: int) -> ReplayResult:
+    """One default replay per (log, seed), shared by the tests below."""
+    config = RunConfig().with_filter(seed=seed)
+    with read_cmu_log(DATA / log, laser=config.laser) as records:
+        return replay_records(wean(), records, config.filter, convergence=config.convergence)
+
+
+@lru_cache(maxsize=None)
+def fit(log: str, seed: int) -> FitReport:
+    result = replay(log, seed)
+    return ScanFit(wean(), result.max_range, result.laser_offset).measure(
+        result.poses, result.ranges, result.angles, first=result.converged_scan, search_every=20
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("log", LOGS)
+def test_every_seed_converges_to_one_place(log: str) -> None:
+    results = [replay(log, seed) for seed in SEEDS]
+    assert all(result.converged for result in results)
+    finals = [result.estimate.pose[:2] for result in results]
+    assert max(np.hypot(*(a - b)) for a, b in combinations(finals, 2)) < SAME_PLACE
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("log", LOGS)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_trajectory_runs_inside_free_space_and_fits(log: str, seed: int) -> None:
+    result = replay(log, seed)
+    assert result.scans > 500 and len(result.update_seconds) > 100
+    assert result.converged
+    after = result.poses[result.converged_scan :]
+    assert wean().is_free(after[:, :2]).mean() >= 0.95
+    assert np.median(fit(log, seed).corrected_agreement) >= MIN_CORRECTED_AGREEMENT
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("log", LOGS)
+def test_the_map_caps_the_issue_fit_rule(log: str) -> None:
+    """Issue 5's 70% of beams within 20 cm is out of reach of any pose near the estimate, and
+    the map's thick walls are why: without the median residual most beams agree."""
+    result = replay(log, 0)
+    scans = np.arange(result.converged_scan, result.scans, 20)
+    scan_fit = ScanFit(wean(), result.max_range, result.laser_offset)
+    wide = search_grid(step_xy=0.05, reach_xy=0.3, step_theta=np.deg2rad(1.0), reach_theta=np.deg2rad(3.0))
+    best = [scan_fit.best_agreement(result.poses[i], result.ranges[i], result.angles, wide) for i in scans]
+    assert np.mean(np.asarray(best) >= MIN_AGREEMENT) < 1 - MIN_SCAN_SHARE  # not even 5% of scans could pass
+    report = fit(log, 0)
+    assert 0.1 < report.median_residual < 0.3  # readings ~20 cm longer than the map's walls
+    assert np.median(report.corrected_agreement) > np.median(report.agreement) + 0.1

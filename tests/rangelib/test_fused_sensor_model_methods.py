@@ -1,0 +1,66 @@
+"""The fused sensor kernel equals casting the fan and looking the table up in numpy, per method.
+
+eval_sensor_model is written once in batch.hpp; this checks that it composes correctly with
+every method (the approximate ones included) on random poses, scans and tables.
+"""
+
+import numpy as np
+import pytest
+
+import rangelib
+
+from shared_data import CDDT_MAPS, image_grid, random_poses
+
+GRID = image_grid(CDDT_MAPS / "synthetic.map.png", 0.05, (1.0, -2.0, 0.3))
+MAX_RANGE = 10.0
+METHODS = {
+    "Bresenham": lambda: rangelib.Bresenham(GRID, MAX_RANGE),
+    "RayMarching": lambda: rangelib.RayMarching(GRID, MAX_RANGE),
+    "CDDT": lambda: rangelib.CDDT(GRID, MAX_RANGE, 108),
+    "PCDDT": lambda: rangelib.CDDT(GRID, MAX_RANGE, 108, prune=True),
+    "GiantLUT": lambda: rangelib.GiantLUT(GRID, MAX_RANGE, 108),
+}
+
+
+def numpy_model(method, poses, angles, observed, table, metres_per_cell, offset, squash, log):
+    """Reference: sensor poses in numpy, ranges from calc_range_repeat_angles, table gathered."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    sensor = np.c_[poses[:, 0] + c * offset[0] - s * offset[1], poses[:, 1] + s * offset[0] + c * offset[1],
+                   poses[:, 2] + offset[2]]
+    keep = np.isfinite(observed)
+    ranges = method.calc_range_repeat_angles(sensor, angles[keep], out=np.empty((len(poses), keep.sum())))
+    top = len(table) - 1
+    z = np.clip(np.floor(observed[keep] / metres_per_cell + 0.5), 0, top).astype(int)
+    d = np.clip(np.floor(ranges / metres_per_cell + 0.5), 0, top).astype(int)
+    ll = squash * np.log(table[z[None, :], d]).sum(axis=1)
+    return ll if log else np.exp(ll)
+
+
+@pytest.mark.parametrize("name", METHODS)
+@pytest.mark.parametrize("log", [True, False])
+def test_fused_kernel_equals_repeat_angles_plus_table_lookup(name, log):
+    method = METHODS[name]()
+    rng = np.random.default_rng(7)
+    for trial in range(3):
+        n, k, t = 300, int(rng.integers(1, 60)), int(rng.integers(2, 250))
+        poses = random_poses(GRID, n, rng)
+        angles = np.sort(rng.uniform(-np.pi, np.pi, k))
+        observed = rng.uniform(-0.5, MAX_RANGE * 1.2, k)
+        observed[rng.random(k) < 0.1] = np.nan  # skipped beams
+        table = rng.uniform(0.05, 1.0, (t, t))
+        mpc = float(rng.choice([GRID.resolution, 0.08]))
+        offset = (0.0, 0.0, 0.0) if trial == 0 else tuple(rng.uniform(-0.3, 0.3, 3))
+        squash = 1.0 if trial == 0 else 1 / 2.2
+        got = method.eval_sensor_model(poses, angles, observed, table, metres_per_cell=mpc,
+                                       sensor_offset=offset, squash=squash, log=log)
+        want = numpy_model(method, poses, angles, observed, table, mpc, offset, squash, log)
+        prepared = method.eval_sensor_model(poses, angles, observed, rangelib.SensorTable(table),
+                                            metres_per_cell=mpc, sensor_offset=offset, squash=squash, log=log)
+        np.testing.assert_array_equal(prepared, got)  # the same logs, summed in the same order
+        if offset == (0.0, 0.0, 0.0):
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 if not log else 1e-9)
+        else:
+            # The sensor pose is composed in C++ and in numpy; a beam whose range sits on a
+            # table-cell boundary may round either way, so allow a few particles to differ.
+            close = np.isclose(got, want, rtol=1e-9, atol=1e-12 if not log else 1e-9)
+            assert close.mean() >= 0.98, f"{(~close).sum()} of {n} particles differ"
