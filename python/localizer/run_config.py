@@ -92,6 +92,14 @@ class RunConfig:
         """The nested mapping :meth:`from_dict` reads."""
         return {**self.filter.to_dict(), "laser": self.laser.to_dict(), "convergence": self.convergence.to_dict()}
 
+    @classmethod
+    def documentation(cls) -> dict[str, str]:
+        """One-line description of every value: top-level names, and ``section.name``."""
+        docs = FilterConfig.documentation()
+        for section, params in RUN_SECTIONS.items():
+            docs.update({f"{section}.{name}": doc for name, doc in params.documentation().items()})
+        return docs
+
     def with_filter(self, **changes: Any) -> "RunConfig":
         """A copy with some filter values changed (validated; keys as :meth:`FilterConfig.updated` takes)."""
         return dataclasses.replace(self, filter=self.filter.updated(changes))
@@ -118,11 +126,11 @@ def config_text(config: RunConfig | None = None) -> str:
         "# any key may be left out (it keeps its default); command-line flags override the file.",
         "",
     ]
-    lines += [f"{key}: {_yaml_value(values[key])}  # {doc}" for key, (_, doc) in TOP_LEVEL.items()]
+    docs = RunConfig.documentation()
+    lines += [f"{key}: {_yaml_value(values[key])}  # {docs[key]}" for key in TOP_LEVEL]
     for name, params in {**SECTIONS, **RUN_SECTIONS}.items():
         lines += ["", f"# --- {_title(params)}", f"{name}:"]
-        docs = params.documentation()
-        lines += [f"  {key}: {_yaml_value(value)}  # {docs[key]}" for key, value in values[name].items()]
+        lines += [f"  {key}: {_yaml_value(value)}  # {docs[f'{name}.{key}']}" for key, value in values[name].items()]
     return "\n".join(lines) + "\n"
 
 

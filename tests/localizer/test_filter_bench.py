@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 
+from localizer.core.casters import METHODS
 from localizer.experiments.bench import main
 from localizer.io.maps import load_map
 from shared_data import DATA
@@ -18,3 +23,14 @@ def test_bench_prints_a_row_per_configuration(capsys):
     rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:1] in (["rm"], ["bl"])]
     assert [(r[0], int(r[2])) for r in rows] == [("rm", 50), ("rm", 200), ("bl", 50), ("bl", 200)]
     assert all(float(r[3]) > 0 and float(r[5]) > 0 for r in rows)  # step and kernel times
+
+
+def test_the_module_runs_with_its_default_map_and_methods():
+    """``python -m localizer.experiments.bench`` as BENCHMARKS runs it, with small sizes."""
+    root = Path(__file__).resolve().parents[2]
+    argv = [sys.executable, "-m", "localizer.experiments.bench", "--particles", "100", "--threads", "1", "--repeats", "1"]
+    done = subprocess.run(argv, cwd=root, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    rows = [line.split() for line in done.stdout.splitlines() if line.split()[:1] in ([m] for m in METHODS)]
+    assert [r[0] for r in rows] == [m for m in METHODS if m != "bl"]  # every method but bl, in order
+    assert all(int(r[2]) == 100 for r in rows)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from PIL import Image
 from drives import RESOLUTION, write_drive
 
@@ -61,9 +62,10 @@ def test_config_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["config"]) == 0
     text = capsys.readouterr().out
     assert text == config_text()
-    keys = [line.split(":")[0] for line in text.splitlines() if line and not line.startswith("#")]
-    assert all("#" in line for line in text.splitlines() if line and not line.startswith("#"))
-    assert set(keys) == set(RunConfig().to_dict())
+    assert yaml.safe_load(text) == RunConfig().to_dict()  # every section and key, as the code has them
+    entries = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    values = [line for line in entries if not line.endswith(":")]  # a section's line ends with its colon
+    assert len(values) == len(RunConfig.documentation()) and all("  # " in line for line in values)
     (tmp_path / "c.yaml").write_text(text)
     assert load_config(tmp_path / "c.yaml") == RunConfig()
     (tmp_path / "d.yaml").write_text(text.replace("particles: 5000", "particles: 1234"))

@@ -15,43 +15,49 @@ import pytest
 
 import rangelib
 
+from localizer.core.casters import make_caster
 from shared_data import CDDT_MAPS, image_grid, random_poses
 
-GRID = image_grid(CDDT_MAPS / "synthetic3.png", 0.05, (-3.0, 2.0, 0.0))
-METHODS = {
-    "CDDT": lambda: rangelib.CDDT(GRID, 10.0, 108),
-    "CDDT-1440": lambda: rangelib.CDDT(GRID, 25.0, 1440),
-    "CDDT-odd": lambda: rangelib.CDDT(GRID, 7.0, 107),
-    "PCDDT": lambda: rangelib.CDDT(GRID, 10.0, 108, prune=True),
-    "GiantLUT": lambda: rangelib.GiantLUT(GRID, 25.0, 108),
-    "GiantLUT-odd": lambda: rangelib.GiantLUT(GRID, 5.0, 37),
+# The methods with a fan path, at their usual and at odd heading bins: name -> (method, range, bins).
+FANS = {
+    "CDDT": ("cddt", 10.0, 108),
+    "CDDT-1440": ("cddt", 25.0, 1440),
+    "CDDT-odd": ("cddt", 7.0, 107),
+    "PCDDT": ("pcddt", 10.0, 108),
+    "GiantLUT": ("glt", 25.0, 108),
+    "GiantLUT-odd": ("glt", 5.0, 37),
 }
 
 
-def fan_poses(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+@pytest.fixture(scope="module")
+def grid() -> rangelib.OccupancyGrid:
+    return image_grid(CDDT_MAPS / "synthetic3.png", 0.05, (-3.0, 2.0, 0.0))
+
+
+def fan_poses(grid: rangelib.OccupancyGrid, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Poses inside and outside the grid, on cell corners and the grid's edges, in occupied
     cells, non-finite, and with headings many turns away; and which start outside the grid."""
-    h, w = GRID.shape
-    poses = random_poses(GRID, 2000, rng, 0.15)
+    h, w = grid.shape
+    poses = random_poses(grid, 2000, rng, 0.15)
     corners = np.c_[rng.integers(0, w + 1, 300), rng.integers(0, h + 1, 300)].astype(float)
-    poses[:300, :2] = GRID.cell_to_world(corners)
-    poses[300:304, :2] = GRID.cell_to_world(np.array([[0.0, 0.0], [w, h], [w, 0.0], [0.0, h]]))
-    rows, cols = np.nonzero(GRID.occupied)
+    poses[:300, :2] = grid.cell_to_world(corners)
+    poses[300:304, :2] = grid.cell_to_world(np.array([[0.0, 0.0], [w, h], [w, 0.0], [0.0, h]]))
+    rows, cols = np.nonzero(grid.occupied)
     pick = rng.integers(0, len(rows), 200)
-    poses[304:504, :2] = GRID.cell_to_world(np.c_[cols[pick] + rng.random(200), rows[pick] + rng.random(200)])
-    x, y = GRID.cell_to_world(np.array([[w / 2, h / 2]]))[0]
+    poses[304:504, :2] = grid.cell_to_world(np.c_[cols[pick] + rng.random(200), rows[pick] + rng.random(200)])
+    x, y = grid.cell_to_world(np.array([[w / 2, h / 2]]))[0]
     poses[504:510] = [[np.nan, y, 0], [x, np.inf, 0], [x, y, np.nan], [x, y, -np.inf], [x, y, 1e16], [x, y, 1e308]]
-    cells = GRID.world_to_cell(poses[:, :2])
+    cells = grid.world_to_cell(poses[:, :2])
     with np.errstate(invalid="ignore"):
         outside = ~((cells >= 0) & (cells <= [w, h])).all(axis=1) & np.isfinite(poses).all(axis=1)
     return poses, outside
 
 
-@pytest.mark.parametrize("name", METHODS)
-def test_fans_equal_the_expanded_rays_bit_for_bit(name):
-    method = METHODS[name]()
+@pytest.mark.parametrize("name", FANS)
+def test_fans_equal_the_expanded_rays_bit_for_bit(grid, name):
+    method = make_caster(grid, *FANS[name])
     rng = np.random.default_rng(11)
-    poses, outside = fan_poses(rng)
+    poses, outside = fan_poses(grid, rng)
     assert 100 < outside.sum() < 1000
     for angles in (np.linspace(-np.pi / 2, np.pi / 2, 100), np.sort(rng.uniform(-4, 4, 37)),
                    np.array([0.0, np.nan, 1.0, np.inf, -np.inf, 1e308, 2.0])):

@@ -11,15 +11,7 @@ import rangelib
 
 from shared_data import CDDT_MAPS, image_grid, random_poses
 
-GRID = image_grid(CDDT_MAPS / "synthetic.map.png", 0.05, (1.0, -2.0, 0.3))
 MAX_RANGE = 10.0
-METHODS = {
-    "Bresenham": lambda: rangelib.Bresenham(GRID, MAX_RANGE),
-    "RayMarching": lambda: rangelib.RayMarching(GRID, MAX_RANGE),
-    "CDDT": lambda: rangelib.CDDT(GRID, MAX_RANGE, 108),
-    "PCDDT": lambda: rangelib.CDDT(GRID, MAX_RANGE, 108, prune=True),
-    "GiantLUT": lambda: rangelib.GiantLUT(GRID, MAX_RANGE, 108),
-}
 
 
 def numpy_model(method, poses, angles, observed, table, metres_per_cell, offset, squash, log):
@@ -36,19 +28,20 @@ def numpy_model(method, poses, angles, observed, table, metres_per_cell, offset,
     return ll if log else np.exp(ll)
 
 
-@pytest.mark.parametrize("name", METHODS)
 @pytest.mark.parametrize("log", [True, False])
-def test_fused_kernel_equals_repeat_angles_plus_table_lookup(name, log):
-    method = METHODS[name]()
+def test_fused_kernel_equals_repeat_angles_plus_table_lookup(caster_of, log):
+    """Every method of the registry, on a map with a rotated origin."""
+    grid = image_grid(CDDT_MAPS / "synthetic.map.png", 0.05, (1.0, -2.0, 0.3))
+    method = caster_of(grid, MAX_RANGE, 108)
     rng = np.random.default_rng(7)
     for trial in range(3):
         n, k, t = 300, int(rng.integers(1, 60)), int(rng.integers(2, 250))
-        poses = random_poses(GRID, n, rng)
+        poses = random_poses(grid, n, rng)
         angles = np.sort(rng.uniform(-np.pi, np.pi, k))
         observed = rng.uniform(-0.5, MAX_RANGE * 1.2, k)
         observed[rng.random(k) < 0.1] = np.nan  # skipped beams
         table = rng.uniform(0.05, 1.0, (t, t))
-        mpc = float(rng.choice([GRID.resolution, 0.08]))
+        mpc = float(rng.choice([grid.resolution, 0.08]))
         offset = (0.0, 0.0, 0.0) if trial == 0 else tuple(rng.uniform(-0.3, 0.3, 3))
         squash = 1.0 if trial == 0 else 1 / 2.2
         got = method.eval_sensor_model(poses, angles, observed, table, metres_per_cell=mpc,
