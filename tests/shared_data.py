@@ -8,10 +8,13 @@ from pathlib import Path
 import numpy as np
 
 import rangelib
+from localizer.core.casters import EXACT, METHODS
 from rangelib.bench import load_image_grid, random_poses as bench_random_poses
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 CDDT_MAPS = DATA / "cddt-maps"
+#: The exact ray casters of the method registry (their classes).
+EXACT_METHODS = [METHODS[name][0] for name in EXACT]
 
 
 @lru_cache(maxsize=None)

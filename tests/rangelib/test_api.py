@@ -5,9 +5,8 @@ import pytest
 
 import rangelib
 
-from shared_data import CDDT_MAPS, image_grid, random_poses
+from shared_data import CDDT_MAPS, EXACT_METHODS, image_grid, random_poses
 
-METHODS = [rangelib.Bresenham, rangelib.RayMarching]
 
 
 @pytest.fixture(scope="module")
@@ -15,7 +14,7 @@ def basement():
     return image_grid(CDDT_MAPS / "basement_hallways_5cm.png", 0.05)
 
 
-@pytest.fixture(params=METHODS, ids=lambda m: m.__name__)
+@pytest.fixture(params=EXACT_METHODS, ids=lambda m: m.__name__)
 def method(request, basement):
     return request.param(basement, 25.0)
 
@@ -48,7 +47,7 @@ def test_bad_resolution_is_refused(resolution):
         rangelib.OccupancyGrid(np.zeros((2, 2), bool), resolution)
 
 
-@pytest.mark.parametrize("cls", METHODS)
+@pytest.mark.parametrize("cls", EXACT_METHODS)
 @pytest.mark.parametrize("max_range", [0.0, -1.0, np.nan, np.inf])
 def test_bad_max_range_is_refused(cls, max_range):
     with pytest.raises(ValueError, match="max_range"):
@@ -58,7 +57,7 @@ def test_bad_max_range_is_refused(cls, max_range):
 def test_tiny_and_degenerate_grids_work():
     for occ in (np.zeros((1, 1), bool), np.ones((1, 1), bool), np.ones((4, 9), bool), np.zeros((9, 4), bool)):
         grid = rangelib.OccupancyGrid(occ, 0.1)
-        for cls in METHODS:
+        for cls in EXACT_METHODS:
             r = cls(grid, 3.0).calc_range_many(random_poses(grid, 200, np.random.default_rng(1), margin=2.0))
             assert np.all((r >= 0) & (r <= 3.0))
             if not occ.any():

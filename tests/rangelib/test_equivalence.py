@@ -13,9 +13,8 @@ import pytest
 import rangelib
 from rangelib.reference import reference_ranges
 
-from shared_data import CDDT_MAPS, DATA, image_grid, random_poses
+from shared_data import CDDT_MAPS, DATA, EXACT_METHODS, image_grid, random_poses
 
-EXACT_METHODS = [rangelib.Bresenham, rangelib.RayMarching]
 
 
 def wean_grid() -> rangelib.OccupancyGrid:

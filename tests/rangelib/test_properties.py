@@ -5,9 +5,10 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 import rangelib
+
+from shared_data import EXACT_METHODS
 from rangelib.reference import reference_ranges
 
-METHODS = [rangelib.Bresenham, rangelib.RayMarching]
 
 # Grids of 1 to 20 cells a side, a quarter of the cells occupied on average.
 grids = st.tuples(st.integers(1, 20), st.integers(1, 20)).flatmap(
@@ -45,7 +46,7 @@ def test_exact_answers_are_symmetric(occ, res, yaw, fu, fv, gu, gv):
     back = reference_ranges(grid, big, np.array([[*b, heading + np.pi]]))[0]
     # The segment ab is clear iff both rays reach past it; else both stop on it.
     assert (fwd >= dist - 1e-9) == (back >= dist - 1e-9)
-    for cls in METHODS:
+    for cls in EXACT_METHODS:
         m = cls(grid, big)
         np.testing.assert_allclose(m.calc_range(*a, heading), fwd, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(m.calc_range(*b, heading + np.pi), back, rtol=1e-9, atol=1e-9)
@@ -58,7 +59,7 @@ def test_zero_inside_obstacles_and_max_range_in_empty_grids(occ, res, yaw, theta
     empty = rangelib.OccupancyGrid(np.zeros_like(occ), res, (0.0, 0.0, yaw))
     rows, cols = np.nonzero(occ)
     centres = grid.cell_to_world(np.c_[cols + 0.5, rows + 0.5]) if rows.size else np.empty((0, 2))
-    for cls in METHODS:
+    for cls in EXACT_METHODS:
         if rows.size:
             r = cls(grid, 5.0).calc_range_many(np.c_[centres, np.full(rows.size, theta)])
             assert np.all(r == 0)
@@ -71,7 +72,7 @@ def test_zero_inside_obstacles_and_max_range_in_empty_grids(occ, res, yaw, theta
 def test_nan_in_nan_out_and_thread_invariance(occ, threads, pose):
     grid = rangelib.OccupancyGrid(occ, 0.1)
     poses = np.array([pose, [0.05, 0.05, 0.3]] * 50)
-    for cls in METHODS:
+    for cls in EXACT_METHODS:
         m = cls(grid, 2.0)
         r = m.calc_range_many(poses, threads=threads)
         assert np.isnan(r[0]) == (not np.all(np.isfinite(pose)))

@@ -12,6 +12,7 @@ from localizer.errors import LocalizerError
 
 # name -> (rangelib class, keyword arguments)
 DISCRETIZED = ("cddt", "pcddt", "glt")  # methods with a theta_bins parameter
+EXACT = ("bl", "rm")  # methods whose ranges are the exact cast (tested against rangelib.reference)
 METHODS: dict[str, tuple[type, dict[str, Any]]] = {
     "bl": (rangelib.Bresenham, {}),
     "rm": (rangelib.RayMarching, {}),
