@@ -37,7 +37,15 @@ endif()
 if(RANGELIB_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_rangelib cpp/bindings/module.cpp)
+  pybind11_add_module(_rangelib
+    cpp/bindings/module.cpp
+    cpp/bindings/arrays.cpp
+    cpp/bindings/grid.cpp
+    cpp/bindings/sensor_table.cpp
+    cpp/bindings/exact_methods.cpp
+    cpp/bindings/cddt.cpp
+    cpp/bindings/giant_lut.cpp
+  )
   target_link_libraries(_rangelib PRIVATE rangelib)
   install(TARGETS _rangelib DESTINATION rangelib)
 endif()

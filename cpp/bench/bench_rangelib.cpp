@@ -7,6 +7,7 @@
 // top row is the grid's last row, 0.05 m per cell. Queries: uniform over the map rectangle with
 // uniform headings (seeded), and the CDDT paper's grid pattern (every 10th cell, 40 headings).
 #include "rangelib/batch.hpp"
+#include "rangelib/beam_sensor_model.hpp"
 #include "rangelib/bresenham.hpp"
 #include "rangelib/cddt.hpp"
 #include "rangelib/giant_lut.hpp"
@@ -164,9 +165,7 @@ int main(int argc, char** argv) {
   register_method("BL", std::make_shared<Bresenham>(grid, max_range));
   register_method("RM", std::make_shared<RayMarching>(grid, max_range));
   register_method("CDDT", std::make_shared<CDDT>(grid, max_range, s.theta_bins));
-  auto pcddt = std::make_shared<CDDT>(grid, max_range, s.theta_bins);
-  pcddt->prune();
-  register_method("PCDDT", pcddt);
+  register_method("PCDDT", std::make_shared<CDDT>(grid, max_range, s.theta_bins, true));
   register_method("GLT", std::make_shared<GiantLUT>(grid, max_range, s.theta_bins));
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

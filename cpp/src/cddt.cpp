@@ -1,5 +1,6 @@
 #include "rangelib/cddt.hpp"
 
+#include "rangelib/geometry.hpp"
 #include "rangelib/parallel.hpp"
 #include "rangelib/structure_file.hpp"
 
@@ -15,25 +16,14 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kTouch = 1e-4;  // chords this close come from cells sharing a boundary
 constexpr double kSMargin = 1.0;  // cells of coordinate range kept beyond the grid's corners
 
-/// Range [lo, hi] of t over which the line p0 + t d stays in the slab [a, a + 1] of one
-/// coordinate (p0 and d that coordinate of the line's point and direction).
-void slab(double p0, double d, double a, double& lo, double& hi) {
-  if (d == 0.0) {
-    if (p0 < a || p0 > a + 1) lo = kInf;
-    return;
-  }
-  double t0 = (a - p0) / d, t1 = (a + 1 - p0) / d;
-  if (t0 > t1) std::swap(t0, t1);
-  lo = std::max(lo, t0);
-  hi = std::min(hi, t1);
-}
-
 }  // namespace
 
-CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins)
+CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
+           bool prune_now)
     : Method(std::move(grid), max_range), bins_(theta_bins), occupied_(this->grid()) {
   lay_out_directions();
   build();
+  if (prune_now) prune();
 }
 
 CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
@@ -62,15 +52,11 @@ void CDDT::lay_out_directions() {
   double extent = 1.0;  // of s over the grid, in cells, for the widest direction
   for (int k = 0; k < count; ++k) {
     const double a = bins_.angle(k), c = std::cos(a), s = std::sin(a);
-    const double w = g.width(), h = g.height();
-    const double corner_l[4] = {0.0, -w * s, h * c, h * c - w * s};
-    const double corner_s[4] = {0.0, w * c, h * s, w * c + h * s};
-    const double lo = *std::min_element(corner_l, corner_l + 4);
-    const double hi = *std::max_element(corner_l, corner_l + 4);
-    const double s_lo = *std::min_element(corner_s, corner_s + 4) - kSMargin;
-    extent = std::max(extent, *std::max_element(corner_s, corner_s + 4) + kSMargin - s_lo);
-    const int lines = int(std::floor((hi - lo) * kLinesPerCell)) + 1;
-    dirs_.push_back({c, s, lo, s_lo, std::uint32_t(first_line), lines});
+    const DirectionExtent e = direction_extent(g.width(), g.height(), c, s);
+    const double s_lo = e.s_lo - kSMargin;
+    extent = std::max(extent, e.s_hi + kSMargin - s_lo);
+    const int lines = int(std::floor((e.l_hi - e.l_lo) * kLinesPerCell)) + 1;
+    dirs_.push_back({c, s, e.l_lo, s_lo, std::uint32_t(first_line), lines});
     first_line += lines;
   }
   scale_ = std::numeric_limits<Coord>::max() / extent;
@@ -111,8 +97,8 @@ void CDDT::build() {
     lines.resize(d.lines);
     for (auto& line : lines) line.clear();
     // A cell's corners span lateral coordinates base + [lo, hi].
-    const double lo = std::min(0.0, -d.sin) + std::min(0.0, d.cos);
-    const double hi = std::max(0.0, -d.sin) + std::max(0.0, d.cos);
+    const DirectionExtent unit = direction_extent(1.0, 1.0, d.cos, d.sin);
+    const double lo = unit.l_lo, hi = unit.l_hi;
     const auto add_cell = [&](int r, int c) {
       const double base = r * d.cos - c * d.sin - d.lateral_min;
       // Lines whose centre (j + 0.5) / per_cell lies within the cell's lateral span.
@@ -120,10 +106,11 @@ void CDDT::build() {
       const int j1 = std::min(d.lines - 1, int(std::floor((base + hi) * per_cell - 0.5)));
       for (int j = j0; j <= j1; ++j) {
         const double l = d.lateral_min + (j + 0.5) / per_cell;
-        double t0 = -kInf, t1 = kInf;  // the line is l * (-sin, cos) + t * (cos, sin)
-        slab(-l * d.sin, d.cos, c, t0, t1);
-        slab(l * d.cos, d.sin, r, t0, t1);
-        if (!(t0 <= t1)) continue;
+        // The line is l * (-sin, cos) + t * (cos, sin); [t0, t1] is its chord through the cell.
+        const Span chord = clip_to_box(-l * d.sin, l * d.cos, d.cos, d.sin,
+                                       {double(c), c + 1.0, double(r), r + 1.0}, {-kInf, kInf});
+        if (chord.empty()) continue;
+        const double t0 = chord.t0, t1 = chord.t1;
         std::vector<float>& line = lines[j];
         if (!line.empty() && t0 <= line.back() + kTouch)
           line.back() = std::max(line.back(), float(t1));  // touching cells: one interval
@@ -212,9 +199,8 @@ void CDDT::prune(const std::vector<std::uint8_t>& free) {
   std::vector<std::uint32_t> count;   // prefix counts of reached slots along one line
   for (const Direction& d : dirs_) {
     // Distance s along the heading spans [s_lo, s_lo + slots) over the grid, in 1-cell slots.
-    const double corner_s[4] = {0.0, w * d.cos, h * d.sin, w * d.cos + h * d.sin};
-    const double s_lo = *std::min_element(corner_s, corner_s + 4) - 2.0;
-    const double s_hi = *std::max_element(corner_s, corner_s + 4) + 2.0;
+    const DirectionExtent e = direction_extent(w, h, d.cos, d.sin);
+    const double s_lo = e.s_lo - 2.0, s_hi = e.s_hi + 2.0;
     const int slots = int(std::ceil(s_hi - s_lo)) + 1;
     reached.assign(std::size_t(d.lines) * slots, 0);
     // Mark the slot of each start cell's centre, then widen the marks by the most a point of

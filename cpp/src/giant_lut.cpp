@@ -1,5 +1,6 @@
 #include "rangelib/giant_lut.hpp"
 
+#include "rangelib/geometry.hpp"
 #include "rangelib/parallel.hpp"
 #include "rangelib/structure_file.hpp"
 
@@ -30,8 +31,9 @@ GiantLUT::GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, 
 }
 
 std::size_t GiantLUT::build_bytes(const OccupancyGrid& grid, int theta_bins) {
+  const int bins = AngleBins(theta_bins).count();  // throws for a count it refuses
   const std::size_t cells = std::size_t(grid.height()) * std::size_t(grid.width());
-  return cells * (std::size_t(theta_bins) + std::min(theta_bins, kChunk)) * sizeof(std::uint16_t);
+  return cells * (std::size_t(bins) + std::min(bins, kChunk)) * sizeof(std::uint16_t);
 }
 
 void GiantLUT::set_up(std::size_t max_bytes) {
@@ -58,10 +60,9 @@ void GiantLUT::sweep(int k, std::uint16_t* plane) const {
   const double cs = heading_[k].cos, sn = heading_[k].sin;
   // Lateral coordinate l = y cos - x sin; line j runs at l = l_lo + j + 0.5, and a cell belongs
   // to the line nearest its centre, which therefore crosses the cell.
-  const double corner_l[4] = {0.0, -w * sn, h * cs, h * cs - w * sn};
-  const double l_lo = *std::min_element(corner_l, corner_l + 4);
-  const double l_hi = *std::max_element(corner_l, corner_l + 4);
-  const int lines = int(std::floor(l_hi - l_lo)) + 1;
+  const DirectionExtent extent = direction_extent(w, h, cs, sn);
+  const double l_lo = extent.l_lo;
+  const int lines = int(std::floor(extent.l_hi - l_lo)) + 1;
   const auto line_of = [&](int r, int c) {
     return std::clamp(int(std::floor((r + 0.5) * cs - (c + 0.5) * sn - l_lo)), 0, lines - 1);
   };
@@ -70,19 +71,8 @@ void GiantLUT::sweep(int k, std::uint16_t* plane) const {
   for (int j = 0; j < lines; ++j) {
     const double l = l_lo + j + 0.5, px = -l * sn, py = l * cs;  // point of the line at t = 0
     // The line's t-range inside the grid rectangle.
-    double t_lo = -kInf, t_hi = kInf;
-    const auto clip = [&](double p, double d, double hi) {
-      if (d == 0.0) {
-        if (p < 0 || p > hi) t_lo = kInf;
-        return;
-      }
-      double a = -p / d, b = (hi - p) / d;
-      if (a > b) std::swap(a, b);
-      t_lo = std::max(t_lo, a);
-      t_hi = std::min(t_hi, b);
-    };
-    clip(px, cs, w);
-    clip(py, sn, h);
+    const Span in_grid = clip_to_box(px, py, cs, sn, {0.0, double(w), 0.0, double(h)}, {-kInf, kInf});
+    const double t_lo = in_grid.t0, t_hi = in_grid.t1;
     if (!(t_lo < t_hi)) continue;
     // Amanatides-Woo walk from the far end back to t_lo; u is the distance walked.
     const double qx = px + t_hi * cs, qy = py + t_hi * sn, length = t_hi - t_lo;

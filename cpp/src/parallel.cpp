@@ -10,6 +10,8 @@
 #include <exception>
 #include <mutex>
 #include <new>
+#include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -138,8 +140,15 @@ Pool& the_pool() {
 
 int hardware_threads() { return std::max(1u, std::thread::hardware_concurrency()); }
 
+void check_threads(int threads) {
+  if (threads < 0)
+    throw std::invalid_argument("threads must be >= 0 (0 = all cores), got " +
+                                std::to_string(threads));
+}
+
 void parallel_for(std::size_t n, int threads,
                   const std::function<void(std::size_t, std::size_t)>& body) {
+  check_threads(threads);
   if (n == 0) return;
   const std::size_t t = std::min<std::size_t>(threads > 0 ? threads : hardware_threads(), n);
   if (t == 1) {

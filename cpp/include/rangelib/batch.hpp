@@ -1,18 +1,16 @@
 // The batched queries, written once for every method: world -> grid conversion, clipping to the
-// grid, the maximum range, non-finite queries, the beam fan, interleaving and the fused sensor
-// model.
+// grid, the maximum range, non-finite queries, the beam fan and interleaving.
 #pragma once
 
+#include "rangelib/geometry.hpp"
 #include "rangelib/grid.hpp"
 #include "rangelib/method.hpp"
 #include "rangelib/parallel.hpp"
-#include "rangelib/sensor_table.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <limits>
-#include <type_traits>
 #include <vector>
 
 namespace rangelib {
@@ -36,29 +34,11 @@ GridQuery grid_query(const M& m, double x, double y, double dx, double dy, doubl
   const double w = m.grid().width(), h = m.grid().height(), max_cells = m.max_cells();
   if (m.grid().contains(x, y))  // starts inside: nothing to clip
     return {GridQuery::kCast, {x, y, dx, dy, theta}, 0.0, max_cells};
-  // Slab clipping of the ray to [0, w] x [0, h].
-  double t0 = 0.0, t1 = max_cells;
-  const auto clip = [&](double p, double d, double hi) {
-    if (d == 0.0) return p >= 0.0 && p <= hi;
-    const double inv = 1.0 / d;
-    double a = -p * inv, b = (hi - p) * inv;
-    if (a > b) std::swap(a, b);
-    t0 = std::max(t0, a);
-    t1 = std::min(t1, b);
-    return true;
-  };
-  if (!clip(x, dx, w) || !clip(y, dy, h) || !(t0 <= t1)) return {GridQuery::kMiss, {}, 0.0, 0.0};
-  return {GridQuery::kCast, {x + t0 * dx, y + t0 * dy, dx, dy, theta}, t0, t1 - t0};
+  const Span span = clip_to_box(x, y, dx, dy, {0.0, w, 0.0, h}, {0.0, max_cells});
+  if (span.empty()) return {GridQuery::kMiss, {}, 0.0, 0.0};
+  const double t0 = span.t0;
+  return {GridQuery::kCast, {x + t0 * dx, y + t0 * dy, dx, dy, theta}, t0, span.t1 - t0};
 }
-
-/// Methods that answer from a ray's start and heading alone, never its direction vector, say
-/// `static constexpr bool kUsesDirection = false;` and their rays that start inside the grid
-/// skip the sine and cosine (a quarter of a table lookup's time).
-template <class M, class = void>
-struct uses_direction : std::true_type {};
-template <class M>
-struct uses_direction<M, std::void_t<decltype(M::kUsesDirection)>>
-    : std::bool_constant<M::kUsesDirection> {};
 
 /// The query of a world ray (metres, radians). Always inlined: returned through memory, the
 /// query's fields were stored one by one and reloaded as a block, a stall per query (GCC
@@ -77,45 +57,6 @@ template <class M>
   }
   return grid_query(m, p.x(), p.y(), std::cos(a), std::sin(a), a);
 }
-
-/// Methods written as a resumable walk declare `State`, `State begin(const Ray&, double limit)`
-/// and `bool step(State&, double& hit)` (true when done, with `hit` as `cast` would return it).
-template <class M, class = void>
-struct has_steps : std::false_type {};
-template <class M>
-struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
-
-/// Stepped methods whose every query finishes in its first step (one lookup) say
-/// `static constexpr bool kOneStep = true;` and declare `void prefetch(const State&) const`,
-/// which asks for the memory that step reads: a batch then begins a whole block of queries,
-/// prefetches their lookups while it begins the next block, and only then steps them, so many
-/// cache and TLB misses overlap the arithmetic instead of kLanes at a time.
-template <class M, class = void>
-struct one_step : std::false_type {};
-template <class M>
-struct one_step<M, std::void_t<decltype(M::kOneStep)>> : std::bool_constant<M::kOneStep> {};
-
-/// Methods that march many rays at once in vector lanes say `static constexpr bool kMarches =
-/// true;` and declare
-///   template <class Next, class Finish> void march(Next&& next, Finish&& finish) const;
-/// which casts the rays that next(Ray& ray, double& limit, double& t0, std::size_t& index) gives
-/// until it returns false, taking each as a lane frees up, and calls finish(index, t0, hit).
-template <class M, class = void>
-struct marches : std::false_type {};
-template <class M>
-struct marches<M, std::void_t<decltype(M::kMarches)>> : std::bool_constant<M::kMarches> {};
-
-/// Methods whose beams from one start point share work declare `Fan`,
-///   Fan fan(double x, double y) const;  // a start point in the closed grid rectangle
-///   template <class Hit>
-///   void cast_fan(const Fan& f, double a, const double* angle, std::size_t k, Hit&& hit) const;
-/// which calls hit(j, cast({x, y, ., ., a + angle[j]}, max_cells())) for j = 0, 1, ..., k - 1
-/// (any value when a + angle[j] is not finite: the batch answers NaN). The batch prepares each
-/// pose's Fan while the previous pose's beams are cast, so `fan` may prefetch what they read.
-template <class M, class = void>
-struct has_fan : std::false_type {};
-template <class M>
-struct has_fan<M, std::void_t<typename M::Fan>> : std::true_type {};
 
 /// Range in metres of a hit `hit` cells beyond `t0`, capped at the maximum range (held by value,
 /// so that a loop storing ranges keeps them in registers).
@@ -417,6 +358,7 @@ void calc_range_many(const M& m, const double* poses, std::size_t n, T* out, int
 template <class M, class T>
 void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, const double* angles,
                               std::size_t k, T* out, int threads) {
+  check_threads(threads);  // before the early return, as parallel_for checks every other call
   if (k == 0) return;
   const BeamFan fan(angles, k);
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
@@ -425,139 +367,6 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
     cast_fans(m, fan, chunk.data(), e - b,
               [o = out + b * k](std::size_t q, double r) { o[q] = T(r); });
   });
-}
-
-/// std::round(x) for x >= 0 or NaN, inline and branch-free (the library call was a tenth of the
-/// sensor model, and a branch on the fraction is mispredicted half the time).
-inline double round_nonnegative(double x) {
-  const double t = std::trunc(x);
-  const double up = x - t >= 0.5 ? 1.0 : 0.0;  // x - t is exact
-  return t + up;
-}
-
-/// Parameters of the fused sensor-model evaluation.
-struct SensorModelParams {
-  double metres_per_cell;  ///< metres per table cell (ranges are divided by it and rounded)
-  Pose2 sensor_offset;     ///< sensor pose in the robot frame
-  double squash;           ///< exponent applied to each particle's likelihood
-  bool log;                ///< return squash * log-likelihood instead of the likelihood
-};
-
-/// The beams of a scan that the sensor model weighs (those with a finite observed range): their
-/// angles, and for each the log-table row of its observed range.
-struct ScanRows {
-  std::vector<double> angles;
-  std::vector<const double*> rows;  ///< rows[j][d] = log table[z_j, d]
-  std::vector<double> logs;         ///< the rows, when taken from a plain table for this scan
-};
-
-/// The table cell of an observed range in metres, clipped to [0, t - 1].
-inline std::size_t observed_cell(double observed, double metres_per_cell, std::size_t t) {
-  const double z = std::round(std::max(0.0, observed / metres_per_cell));
-  return std::size_t(std::min(z, double(t - 1)));
-}
-
-/// The rows of a scan from a prepared table.
-inline ScanRows scan_rows(const double* angles, const double* observed, std::size_t k,
-                          double metres_per_cell, const SensorTable& table) {
-  ScanRows scan;
-  for (std::size_t j = 0; j < k; ++j) {
-    if (!std::isfinite(observed[j])) continue;
-    scan.angles.push_back(angles[j]);
-    scan.rows.push_back(table.log_row(observed_cell(observed[j], metres_per_cell, table.size())));
-  }
-  return scan;
-}
-
-/// The rows of a scan from a plain row-major t x t table (checked by check_sensor_table): the
-/// logs of each row used, once (beams beyond the table's range share its last row).
-inline ScanRows scan_rows(const double* angles, const double* observed, std::size_t k,
-                          double metres_per_cell, const double* table, std::size_t t) {
-  check_sensor_table(table, t);
-  ScanRows scan;
-  std::vector<std::size_t> offset, offset_of(t, std::size_t(-1));
-  for (std::size_t j = 0; j < k; ++j) {
-    if (!std::isfinite(observed[j])) continue;
-    const std::size_t z = observed_cell(observed[j], metres_per_cell, t);
-    if (offset_of[z] == std::size_t(-1)) {
-      offset_of[z] = scan.logs.size();
-      for (std::size_t d = 0; d < t; ++d) scan.logs.push_back(std::log(table[z * t + d]));
-    }
-    scan.angles.push_back(angles[j]);
-    offset.push_back(offset_of[z]);
-  }
-  for (std::size_t o : offset) scan.rows.push_back(scan.logs.data() + o);
-  return scan;
-}
-
-/// Fused beam sensor model (Probabilistic Robotics 6.3): for each pose, casts the scan's beams
-/// from the sensor pose (pose composed with the sensor offset) and accumulates
-///   log L = sum_j log table[z_j, d_j],
-/// z_j = round(observed[j] / metres_per_cell), d_j = round(range_j / metres_per_cell), both
-/// clipped to [0, T - 1] (`scan` holds the rows of the z_j, see scan_rows). out[i] =
-/// squash * log L (log) or exp(squash * log L); NaN for a non-finite pose. No N x K array is
-/// formed: poses go through in blocks. Each pose's sum runs in beam order, so results do not
-/// depend on the thread count.
-template <class M>
-void eval_sensor_model(const M& m, const double* poses, std::size_t n, const ScanRows& scan,
-                       std::size_t t, const SensorModelParams& params, double* out, int threads) {
-  const BeamFan fan(scan.angles.data(), scan.angles.size());
-  const std::size_t beams = fan.size();
-  const double inv = 1.0 / params.metres_per_cell, top = double(t - 1);
-  const Pose2& o = params.sensor_offset;
-  constexpr std::size_t kPoses = 64;  // poses per block: a small ranges buffer, still many lanes
-  parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
-    std::vector<Pose2> sensors(kPoses);
-    std::vector<double> ranges(kPoses * beams), acc(kPoses);
-    for (std::size_t b0 = b; b0 < e; b0 += kPoses) {
-      const std::size_t count = std::min(kPoses, e - b0);
-      for (std::size_t i = 0; i < count; ++i) {
-        const Pose2 p = pose_at(poses, b0 + i);
-        if (o.x == 0.0 && o.y == 0.0) {  // no sine and cosine (a NaN heading stays invalid)
-          sensors[i] = {p.x, p.y, p.theta + o.theta};
-        } else {
-          const double c = std::cos(p.theta), s = std::sin(p.theta);
-          sensors[i] = {p.x + c * o.x - s * o.y, p.y + s * o.x + c * o.y, p.theta + o.theta};
-        }
-        const Pose2& q = sensors[i];
-        acc[i] = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
-      }
-      cast_fans(m, fan, sensors.data(), count, [&](std::size_t q, double r) { ranges[q] = r; });
-      // Beam by beam across the block: the poses' sums are independent chains of additions
-      // (each still in beam order), which the processor overlaps.
-      for (std::size_t j = 0; j < beams; ++j) {
-        const double* row = scan.rows[j];
-        for (std::size_t i = 0; i < count; ++i) {
-          // A NaN range stays NaN through min and round and fails the comparison.
-          const double d = std::min(round_nonnegative(ranges[i * beams + j] * inv), top);
-          acc[i] += d >= 0.0 ? row[std::ptrdiff_t(d)] : kNaN;
-        }
-      }
-      for (std::size_t i = 0; i < count; ++i) {
-        const double ll = params.squash * acc[i];
-        out[b0 + i] = params.log ? ll : std::exp(ll);
-      }
-    }
-  });
-}
-
-/// eval_sensor_model of the scan (angles, observed: k beams, observed ranges in metres, beams
-/// with a non-finite range skipped) with a prepared table.
-template <class M>
-void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
-                       std::size_t k, const double* observed, const SensorTable& table,
-                       const SensorModelParams& params, double* out, int threads) {
-  eval_sensor_model(m, poses, n, scan_rows(angles, observed, k, params.metres_per_cell, table),
-                    table.size(), params, out, threads);
-}
-
-/// eval_sensor_model with a plain row-major t x t table of likelihoods.
-template <class M>
-void eval_sensor_model(const M& m, const double* poses, std::size_t n, const double* angles,
-                       std::size_t k, const double* observed, const double* table, std::size_t t,
-                       const SensorModelParams& params, double* out, int threads) {
-  eval_sensor_model(m, poses, n, scan_rows(angles, observed, k, params.metres_per_cell, table, t),
-                    t, params, out, threads);
 }
 
 }  // namespace rangelib

@@ -27,12 +27,17 @@ namespace rangelib {
 /// discretization are the only approximations.
 class CDDT : public Method {
  public:
-  static constexpr bool kUsesDirection = false;  ///< start and heading suffice (batch.hpp)
+  static constexpr bool kUsesDirection = false;  ///< start and heading suffice (method.hpp)
   /// Lateral lines per cell of width: half-cell lines measured 2 points more rays within a cell
   /// of exact than one line per cell at 1440 bins (BENCHMARKS.md).
   static constexpr int kLinesPerCell = 2;
+  /// The accurate operating point: >= 95% of rays within a cell of exact on the basement map
+  /// (BENCHMARKS.md); 108 is the CDDT paper's (and range_libc's) setting.
+  static constexpr int kDefaultThetaBins = 1440;
 
-  CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins);
+  /// Builds the structure, and prunes it with every unoccupied cell free if `prune_now`.
+  CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range,
+       int theta_bins = kDefaultThetaBins, bool prune_now = false);
 
   /// Loads a structure saved by `save` for `grid`; throws std::invalid_argument when the file was
   /// built for another grid (shape, resolution, origin or cells) or is not a CDDT file.
@@ -54,7 +59,7 @@ class CDDT : public Method {
   /// halve the memory of floats (the basement map's 1700-cell diagonal gets 1/38-cell steps).
   using Coord = std::uint16_t;
 
-  /// A query in two steps, so that the batch interleaves rays (batch.hpp, has_steps): begin
+  /// A query in two steps, so that the batch interleaves rays (method.hpp, has_steps): begin
   /// finds the line and prefetches its entry in the line table, the first step reads it and
   /// prefetches the line's coordinates, the second searches them.
   struct State {
@@ -92,7 +97,7 @@ class CDDT : public Method {
 
   double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
-  /// The fan path (batch.hpp, has_fan): the beams a chunk at a time, each step for the whole
+  /// The fan path (method.hpp, has_fan): the beams a chunk at a time, each step for the whole
   /// chunk before the next, so that their cache misses overlap; a beam in the same heading bin
   /// as the one before it has its answer.
   template <class Hit>

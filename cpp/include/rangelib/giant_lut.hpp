@@ -23,17 +23,21 @@ namespace rangelib {
 /// backwards, carrying the entry of the next obstacle.
 class GiantLUT : public Method {
  public:
-  static constexpr bool kUsesDirection = false;  ///< start and heading suffice (batch.hpp)
-  static constexpr bool kOneStep = true;         ///< a query is one lookup (batch.hpp)
+  static constexpr bool kUsesDirection = false;  ///< start and heading suffice (method.hpp)
+  static constexpr bool kOneStep = true;         ///< a query is one lookup (method.hpp)
   static constexpr std::uint16_t kBeyond = 0xffff;
   static constexpr std::size_t kDefaultMaxBytes = std::size_t(4) << 30;
+  /// The CDDT paper's setting: the table grows with the bins (297 MiB on the basement map at
+  /// 108).
+  static constexpr int kDefaultThetaBins = 108;
 
   /// Throws std::invalid_argument, before allocating, when building needs more than max_bytes.
-  GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
-           std::size_t max_bytes = kDefaultMaxBytes);
+  GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range,
+           int theta_bins = kDefaultThetaBins, std::size_t max_bytes = kDefaultMaxBytes);
 
-  /// Bytes the build needs for `grid` at `theta_bins`: the table plus the sweep's scratch.
-  static std::size_t build_bytes(const OccupancyGrid& grid, int theta_bins);
+  /// Bytes the build needs for `grid` at `theta_bins`: the table plus the sweep's scratch
+  /// (std::invalid_argument for a bin count below 1).
+  static std::size_t build_bytes(const OccupancyGrid& grid, int theta_bins = kDefaultThetaBins);
 
   static GiantLUT load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid,
                        std::size_t max_bytes = kDefaultMaxBytes);
@@ -54,7 +58,7 @@ class GiantLUT : public Method {
   };
 
   /// A query in one step after begin, which prefetches the table entry, so that the batch
-  /// interleaves rays (batch.hpp, has_steps) and their cache misses overlap.
+  /// interleaves rays (method.hpp, has_steps) and their cache misses overlap.
   struct State {
     const std::uint16_t* entry;
     double ahead;  ///< the query's offset from its cell's centre along the bin's heading
@@ -72,7 +76,7 @@ class GiantLUT : public Method {
     return true;
   }
 
-  /// The fan path (batch.hpp, has_fan). Prefetches the cell's entries, which the beams read.
+  /// The fan path (method.hpp, has_fan). Prefetches the cell's entries, which the beams read.
   Fan fan(double x, double y) const {
     const Fan f = cell(x, y);
     for (int k = 0; k < bins_.count(); k += kPerLine) __builtin_prefetch(f.bins + k);

@@ -1,4 +1,5 @@
-// What every ray-casting method shares: the grid it answers for and its maximum range.
+// What every ray-casting method shares: the grid it answers for, its maximum range, and the
+// capabilities through which the batched queries (batch.hpp) pick each method's fastest loop.
 #pragma once
 
 #include "rangelib/grid.hpp"
@@ -8,6 +9,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace rangelib {
 
@@ -19,7 +21,7 @@ constexpr double kNoHit = std::numeric_limits<double>::infinity();
 /// the distance in cells from `ray`'s start, which lies in the closed grid rectangle, to the
 /// first point of the ray in an occupied cell, or `kNoHit` when there is none within `limit`
 /// cells (or once the ray leaves the grid). Clipping to the grid, units, capping and batching
-/// live in batch.hpp, written once for every method.
+/// live in batch.hpp, written once for every method; the traits below let a method offer more.
 class Method {
  public:
   Method(std::shared_ptr<const OccupancyGrid> grid, double max_range)
@@ -44,7 +46,55 @@ class Method {
   double max_cells_;
 };
 
-/// `cast` of a method written as resumable steps (see has_steps in batch.hpp).
+/// Methods that answer from a ray's start and heading alone, never its direction vector, say
+/// `static constexpr bool kUsesDirection = false;` and their rays that start inside the grid
+/// skip the sine and cosine (a quarter of a table lookup's time).
+template <class M, class = void>
+struct uses_direction : std::true_type {};
+template <class M>
+struct uses_direction<M, std::void_t<decltype(M::kUsesDirection)>>
+    : std::bool_constant<M::kUsesDirection> {};
+
+/// Methods written as a resumable walk declare `State`, `State begin(const Ray&, double limit)`
+/// and `bool step(State&, double& hit)` (true when done, with `hit` as `cast` would return it).
+template <class M, class = void>
+struct has_steps : std::false_type {};
+template <class M>
+struct has_steps<M, std::void_t<typename M::State>> : std::true_type {};
+
+/// Stepped methods whose every query finishes in its first step (one lookup) say
+/// `static constexpr bool kOneStep = true;` and declare `void prefetch(const State&) const`,
+/// which asks for the memory that step reads: a batch then begins a whole block of queries,
+/// prefetches their lookups while it begins the next block, and only then steps them, so many
+/// cache and TLB misses overlap the arithmetic instead of a few at a time.
+template <class M, class = void>
+struct one_step : std::false_type {};
+template <class M>
+struct one_step<M, std::void_t<decltype(M::kOneStep)>> : std::bool_constant<M::kOneStep> {};
+
+/// Methods that march many rays at once in vector lanes say `static constexpr bool kMarches =
+/// true;` and declare
+///   template <class Next, class Finish> void march(Next&& next, Finish&& finish) const;
+/// which casts the rays that next(Ray& ray, double& limit, double& t0, std::size_t& index) gives
+/// until it returns false, taking each as a lane frees up, and calls finish(index, t0, hit).
+template <class M, class = void>
+struct marches : std::false_type {};
+template <class M>
+struct marches<M, std::void_t<decltype(M::kMarches)>> : std::bool_constant<M::kMarches> {};
+
+/// Methods whose beams from one start point share work declare `Fan`,
+///   Fan fan(double x, double y) const;  // a start point in the closed grid rectangle
+///   template <class Hit>
+///   void cast_fan(const Fan& f, double a, const double* angle, std::size_t k, Hit&& hit) const;
+/// which calls hit(j, cast({x, y, ., ., a + angle[j]}, max_cells())) for j = 0, 1, ..., k - 1
+/// (any value when a + angle[j] is not finite: the batch answers NaN). The batch prepares each
+/// pose's Fan while the previous pose's beams are cast, so `fan` may prefetch what they read.
+template <class M, class = void>
+struct has_fan : std::false_type {};
+template <class M>
+struct has_fan<M, std::void_t<typename M::Fan>> : std::true_type {};
+
+/// `cast` of a method written as resumable steps (has_steps).
 template <class M>
 double cast_by_steps(const M& m, const Ray& ray, double limit) {
   auto state = m.begin(ray, limit);

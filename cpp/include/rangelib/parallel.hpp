@@ -9,8 +9,11 @@ namespace rangelib {
 /// Number of hardware threads (at least 1).
 int hardware_threads();
 
+/// Throws std::invalid_argument unless `threads` is a thread count: >= 0, 0 meaning all cores.
+void check_threads(int threads);
+
 /// Calls body(begin, end) over disjoint chunks covering [0, n), on `threads` threads
-/// (0 = all hardware threads). Chunks are handed out dynamically, since rays differ in cost;
+/// (0 = all hardware threads; check_threads first). Chunks are handed out dynamically, since rays differ in cost;
 /// each index is computed by exactly one call, so results never depend on the thread count.
 /// An exception thrown by `body` is rethrown here after all threads stop.
 void parallel_for(std::size_t n, int threads,

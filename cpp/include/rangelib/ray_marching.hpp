@@ -129,7 +129,7 @@ class RayMarching : public Method {
   double cast(const Ray& ray, double limit) const { return cast_by_steps(*this, ray, limit); }
 
 #if defined(__AVX2__) && defined(__FMA__)
-  /// Batched calls march their rays in vector lanes (see `marches` in batch.hpp).
+  /// Batched calls march their rays in vector lanes (see `marches` in method.hpp).
   static constexpr bool kMarches = true;
   template <class Next, class Finish>
   void march(Next&& next, Finish&& finish) const;
