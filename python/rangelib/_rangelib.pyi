@@ -1,0 +1,108 @@
+# Types of the compiled module (cpp/bindings); tests/test_stubs.py checks them against it.
+import os
+from typing import Sequence, type_check_only
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = str | bytes | os.PathLike[str] | os.PathLike[bytes]
+_Ranges = npt.NDArray[np.float32] | npt.NDArray[np.float64]
+
+def hardware_threads() -> int: ...
+
+class SensorTable:
+    def __init__(self, table: npt.ArrayLike) -> None: ...
+    @property
+    def size(self) -> int: ...
+
+class OccupancyGrid:
+    def __init__(
+        self,
+        occupied: npt.ArrayLike,
+        resolution: float = 1.0,
+        origin: Sequence[float] = [0.0, 0.0, 0.0],
+    ) -> None: ...
+    @property
+    def shape(self) -> tuple[int, int]: ...
+    @property
+    def resolution(self) -> float: ...
+    @property
+    def origin(self) -> tuple[float, float, float]: ...
+    @property
+    def occupied(self) -> npt.NDArray[np.bool_]: ...
+    def world_to_cell(self, points: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+    def cell_to_world(self, cells: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+
+@type_check_only
+class _Method:
+    """The queries every method shares (no such class at runtime)."""
+
+    @property
+    def grid(self) -> OccupancyGrid: ...
+    @property
+    def max_range(self) -> float: ...
+    @property
+    def memory_bytes(self) -> int: ...
+    def calc_range(self, x: float, y: float, theta: float) -> float: ...
+    def calc_range_many(
+        self, poses: npt.ArrayLike, *, out: _Ranges | None = None, threads: int = 0
+    ) -> _Ranges: ...
+    def calc_range_repeat_angles(
+        self,
+        poses: npt.ArrayLike,
+        angles: npt.ArrayLike,
+        *,
+        out: _Ranges | None = None,
+        threads: int = 0,
+    ) -> _Ranges: ...
+    def eval_sensor_model(
+        self,
+        poses: npt.ArrayLike,
+        angles: npt.ArrayLike,
+        observed: npt.ArrayLike,
+        table: SensorTable | npt.ArrayLike,
+        *,
+        metres_per_cell: float | None = None,
+        sensor_offset: Sequence[float] = [0.0, 0.0, 0.0],
+        squash: float = 1.0,
+        log: bool = False,
+        out: npt.NDArray[np.float64] | None = None,
+        threads: int = 0,
+    ) -> npt.NDArray[np.float64]: ...
+
+class Bresenham(_Method):
+    def __init__(self, grid: OccupancyGrid, max_range: float) -> None: ...
+
+class RayMarching(_Method):
+    def __init__(self, grid: OccupancyGrid, max_range: float) -> None: ...
+
+class CDDT(_Method):
+    def __init__(
+        self, grid: OccupancyGrid, max_range: float, theta_bins: int = 1440, prune: bool = False
+    ) -> None: ...
+    def prune(self, free: npt.ArrayLike | None = None) -> CDDT: ...
+    @property
+    def pruned(self) -> bool: ...
+    @property
+    def theta_bins(self) -> int: ...
+    @property
+    def intervals(self) -> int: ...
+    def save(self, path: _Path) -> None: ...
+    @staticmethod
+    def load(path: _Path, grid: OccupancyGrid) -> CDDT: ...
+
+class GiantLUT(_Method):
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        max_range: float,
+        theta_bins: int = 108,
+        max_bytes: int = 4294967296,
+    ) -> None: ...
+    @staticmethod
+    def build_bytes(grid: OccupancyGrid, theta_bins: int = 108) -> int: ...
+    @property
+    def theta_bins(self) -> int: ...
+    def save(self, path: _Path) -> None: ...
+    @staticmethod
+    def load(path: _Path, grid: OccupancyGrid, max_bytes: int = 4294967296) -> GiantLUT: ...
