@@ -24,8 +24,6 @@ std::shared_ptr<OccupancyGrid> make_grid(const py::object& occupied_obj, double 
   if (a.ndim() != 2)
     throw py::value_error("occupied must be a 2D array (rows along +y, columns along +x), got shape " +
                           shape_of(a));
-  if (a.shape(0) == 0 || a.shape(1) == 0)
-    throw py::value_error("occupied must have at least one cell, got shape " + shape_of(a));
   return std::make_shared<OccupancyGrid>(nonzero_bytes(a), int(a.shape(0)), int(a.shape(1)),
                                          resolution, to_pose(origin));
 }

@@ -16,7 +16,7 @@ OccupancyGrid::OccupancyGrid(std::vector<std::uint8_t> occupied, int height, int
       cos_(std::cos(origin.theta)),
       sin_(std::sin(origin.theta)) {
   if (height <= 0 || width <= 0)
-    throw std::invalid_argument("grid must have at least one cell, got shape (" +
+    throw std::invalid_argument("occupied must have at least one cell, got shape (" +
                                 std::to_string(height) + ", " + std::to_string(width) + ")");
   if (cells_.size() != std::size_t(height) * std::size_t(width))
     throw std::invalid_argument("grid data size does not match its shape");

@@ -358,7 +358,7 @@ void calc_range_many(const M& m, const double* poses, std::size_t n, T* out, int
 template <class M, class T>
 void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, const double* angles,
                               std::size_t k, T* out, int threads) {
-  check_threads(threads);  // before the early return, as parallel_for checks every other call
+  check_threads(threads);  // checked even when there is nothing to cast, as parallel_for does
   if (k == 0) return;
   const BeamFan fan(angles, k);
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
