@@ -1,7 +1,7 @@
 """The fused sensor kernel equals casting the fan and looking the table up in numpy, per method.
 
-eval_sensor_model is written once in batch.hpp; this checks that it composes correctly with
-every method (the approximate ones included) on random poses, scans and tables.
+eval_sensor_model is written once in beam_sensor_model.hpp; this checks that it composes
+correctly with every method (the approximate ones included) on random poses, scans and tables.
 """
 
 import numpy as np

@@ -39,8 +39,8 @@ prune : bool
                        bool prune) {
              py::gil_scoped_release release;
              return CDDT(const_grid(g), max_range, theta_bins, prune);
-           }), py::arg("grid"), py::arg("max_range"), py::arg("theta_bins") = CDDT::kDefaultThetaBins,
-           py::arg("prune") = false)
+           }), py::arg("grid"), py::arg("max_range"),
+           py::arg("theta_bins") = CDDT::kDefaultThetaBins, py::arg("prune") = false)
       .def("prune", [](CDDT& self, const py::object& free_obj) -> CDDT& {
              std::vector<std::uint8_t> free;
              if (!free_obj.is_none()) {

@@ -33,7 +33,8 @@ max_bytes : int
                        std::size_t max_bytes) {
              py::gil_scoped_release release;
              return GiantLUT(const_grid(g), max_range, theta_bins, max_bytes);
-           }), py::arg("grid"), py::arg("max_range"), py::arg("theta_bins") = GiantLUT::kDefaultThetaBins,
+           }), py::arg("grid"), py::arg("max_range"),
+           py::arg("theta_bins") = GiantLUT::kDefaultThetaBins,
            py::arg("max_bytes") = GiantLUT::kDefaultMaxBytes)
       .def_static("build_bytes", [](const std::shared_ptr<OccupancyGrid>& g, int theta_bins) {
              return GiantLUT::build_bytes(*g, theta_bins);

@@ -179,4 +179,5 @@ py::class_<M> bind_queries(py::module_& m, const char* name, const char* doc) {
            kSensorDoc);
   return cls;
 }
+
 }  // namespace rangelib::bindings

@@ -71,7 +71,8 @@ void GiantLUT::sweep(int k, std::uint16_t* plane) const {
   for (int j = 0; j < lines; ++j) {
     const double l = l_lo + j + 0.5, px = -l * sn, py = l * cs;  // point of the line at t = 0
     // The line's t-range inside the grid rectangle.
-    const Span in_grid = clip_to_box(px, py, cs, sn, {0.0, double(w), 0.0, double(h)}, {-kInf, kInf});
+    const Span in_grid =
+        clip_to_box(px, py, cs, sn, {0.0, double(w), 0.0, double(h)}, {-kInf, kInf});
     const double t_lo = in_grid.t0, t_hi = in_grid.t1;
     if (!(t_lo < t_hi)) continue;
     // Amanatides-Woo walk from the far end back to t_lo; u is the distance walked.
