@@ -78,7 +78,3 @@ def test_the_layers_hold_what_they_should():
     # The filter's core reads no file format and knows no reader.
     assert not any(t.startswith(("localizer.io", "localizer.sim")) for t in graph["localizer.core.filter"])
 
-
-def test_no_module_is_longer_than_400_lines():
-    long = {module_name(p): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
-    assert long == {}

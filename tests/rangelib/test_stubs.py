@@ -14,7 +14,7 @@ import localizer
 import rangelib
 import rangelib._rangelib as compiled
 
-STUB = Path(compiled.__file__).with_name("_rangelib.pyi")
+STUB = Path(rangelib.__file__).with_name("_rangelib.pyi")  # beside the package, as installed or in the source tree
 
 
 def stub_tree() -> ast.Module:

@@ -1,0 +1,120 @@
+"""The likelihood field sensor model (Probabilistic Robotics section 6.4; AMCL's ``likelihood_field``).
+
+Each beam's endpoint, seen from the particle, is scored by its distance ``d`` to the nearest
+occupied cell: ``p = z_hit N(d; 0, sigma_hit) + z_rand / range_max``, ``d`` capped at
+``max_dist``; readings at or beyond the range cap are skipped. No ray is cast: rangelib's
+:class:`rangelib.LikelihoodField` stores the exact (Euclidean) distance field and evaluates the
+scan in one fused, threaded pass. As in AMCL, an endpoint off the map is ``max_dist`` from
+everything, and an endpoint in an unknown cell is scored by its distance like any other
+(``unknown_is_far`` scores it as ``max_dist`` instead). The weight is the book's product over
+beams with a ``squash`` exponent (AMCL and Beluga sum ``p^3`` instead, a heuristic).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+import rangelib
+from localizer.core.casters import RayCasting
+from localizer.core.grid_map import Map
+from localizer.core.params import Params, param
+from localizer.errors import LocalizerError
+
+
+@dataclass(frozen=True)
+class LikelihoodFieldParams(Params):
+    """Parameters of the likelihood field model (``sensor_model: likelihood_field``), AMCL's names in brackets."""
+
+    section = "likelihood_field"
+
+    sigma_hit: float = param(0.2, "std of the endpoint's distance to the nearest obstacle, metres (laser_sigma_hit)")
+    z_hit: float = param(0.95, "weight of the hit Gaussian (laser_z_hit)")
+    z_rand: float = param(0.05, "weight of the uniform random reading, over the range cap (laser_z_rand)")
+    max_dist: float = param(2.0, "distances are capped here, metres (laser_likelihood_max_dist)")
+    squash: float = param(1.0, "exponent on each beam's likelihood (overconfidence guard)")
+    unknown_is_far: bool = param(False, "score an endpoint in an unknown cell as max_dist away (AMCL: by its distance)")
+
+    def problems(self) -> list[str]:
+        return [
+            message
+            for ok, message in (
+                (self.sigma_hit > 0, "sigma_hit must be > 0 metres"),
+                (self.z_hit >= 0 and self.z_rand >= 0 and self.z_hit + self.z_rand > 0, "z_hit and z_rand must be >= 0, not both 0"),
+                (self.max_dist > 0, "max_dist must be > 0 metres"),
+                (self.squash > 0, "squash must be > 0"),
+            )
+            if not ok
+        ]
+
+
+class LikelihoodFieldModel:
+    """Per-particle log-likelihood of a laser scan under the likelihood field.
+
+    Parameters
+    ----------
+    map : Map
+        Distances are to its occupied cells.
+    params : LikelihoodFieldParams
+    max_range : float
+        The model's range cap, metres: readings at or beyond it are skipped; ``z_rand`` is
+        spread over ``[0, max_range]``.
+    ray_casting : RayCasting
+        Only its ``threads`` are read (the model casts no rays).
+    caster : ignored
+        Accepted for the registry's common signature.
+    """
+
+    def __init__(self, map: Map, params: LikelihoodFieldParams, *, max_range: float, ray_casting: RayCasting, caster: Any = None) -> None:
+        self.params = params
+        self.max_range = float(max_range)
+        self.threads = ray_casting.threads
+        self.squash = params.squash
+        occupied = rangelib.OccupancyGrid(map.occupied, map.resolution, map.origin)
+        try:
+            self.field = rangelib.LikelihoodField(
+                occupied, params.max_dist, unknown=map.unknown if params.unknown_is_far else None
+            )
+        except ValueError as error:
+            raise LocalizerError(f"cannot build the likelihood field: {error}") from None
+
+    def log_weights(
+        self, poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray, laser_pose: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Log-weights of each particle given one scan.
+
+        Parameters
+        ----------
+        poses : ndarray, shape (N, 3)
+            Robot-centre poses, metres and radians, world frame.
+        ranges : array_like, shape (K,)
+            Measured ranges, metres (NaN = no reading; at or beyond the cap: skipped).
+        angles : array_like, shape (K,)
+            Beam angles relative to the laser heading, radians.
+        laser_pose : array_like, shape (3,)
+            The laser's mount pose in the robot frame, metres and radians.
+        out : ndarray, shape (N,), float64, optional
+            Array to fill.
+
+        Returns
+        -------
+        ndarray, shape (N,), float64
+            ``squash * sum_k log p_k``; NaN for a non-finite pose.
+        """
+        p = self.params
+        return self.field.eval_sensor_model(
+            np.ascontiguousarray(poses, dtype=float),
+            np.ascontiguousarray(angles, dtype=float),
+            np.ascontiguousarray(ranges, dtype=float),
+            sigma_hit=p.sigma_hit,
+            z_hit=p.z_hit,
+            z_rand=p.z_rand,
+            range_max=self.max_range,
+            laser_pose=tuple(float(v) for v in laser_pose),
+            squash=p.squash,
+            log=True,
+            threads=self.threads,
+            out=out,
+        )
