@@ -78,6 +78,8 @@ class ReplayStep:
         Beam angles relative to the laser heading, radians.
     filter : ParticleFilter
         The filter after the scan (read only).
+    estimate : Estimate or None
+        The filter's estimate after its last update (this scan's when ``updated``).
     """
 
     index: int
@@ -86,6 +88,7 @@ class ReplayStep:
     pose: np.ndarray
     angles: np.ndarray
     filter: ParticleFilter
+    estimate: Estimate | None = None
 
 
 @dataclass
@@ -104,8 +107,9 @@ class ReplayResult:
         Position std (m) and heading std (rad) of the estimate after each scan.
     cluster_weights : ndarray, shape (S,)
         Share of the weight in the estimate's cluster after each scan.
-    ranges : ndarray, shape (S, K), float32
-        The scans' readings, metres (for fit measurements and plots).
+    ranges : ndarray, shape (S, K) or (1, K), float32
+        The scans' readings, metres (for fit measurements and plots); only the last scan's
+        when the replay was told not to keep them (``keep_ranges=False``).
     angles : ndarray, shape (K,)
         Beam angles relative to the laser heading, radians.
     laser_offset : ndarray, shape (3,)
@@ -126,6 +130,8 @@ class ReplayResult:
     odometry_records, weight_resets : int
     wall_seconds : float
         Time of the whole replay, from the first record to the last scan.
+    stamps_ns : ndarray, shape (S,), int64, or None
+        The scans' exact times, integer nanoseconds, when every scan carried one (ROS bags).
     """
 
     times: np.ndarray
@@ -146,6 +152,7 @@ class ReplayResult:
     odometry_records: int
     weight_resets: int = 0
     wall_seconds: float = 0.0
+    stamps_ns: np.ndarray | None = None
 
     @property
     def scans(self) -> int:
@@ -163,6 +170,10 @@ class ReplayResult:
             "p95": float(np.percentile(seconds, 95)) if seconds.size else None,
             "max": float(seconds.max()) if seconds.size else None,
         }
+        exact = {}
+        if self.stamps_ns is not None:
+            exact["first_stamp_ns"] = int(self.stamps_ns[0]) if self.scans else None
+            exact["converged_stamp_ns"] = int(self.stamps_ns[self.converged_scan]) if self.converged else None
         return {
             "scans": self.scans,
             "updates": int(self.updated.sum()),
@@ -175,6 +186,7 @@ class ReplayResult:
             "converged_scan": self.converged_scan,
             "first_converged_scan": self.first_converged_scan,
             "converged_time": float(self.times[self.converged_scan]) if self.converged else None,
+            **exact,
             "weight_resets": self.weight_resets,
             "final_estimate": {
                 "pose": [float(v) for v in self.estimate.pose],
@@ -244,6 +256,7 @@ def replay(
     on_scan: Callable[[ReplayStep], None] | None = None,
     caster: Any = None,
     source: str = "the input",
+    keep_ranges: bool = True,
 ) -> ReplayResult:
     """Localize the robot of a record stream in ``map``.
 
@@ -267,6 +280,9 @@ def replay(
         A caster already built for this map to share with the filter.
     source : str
         What the records are, for the message of a stream without scans (a file name).
+    keep_ranges : bool
+        Keep every scan's readings in the result (``ranges``); False keeps only the last one, so
+        that a long recording is streamed in bounded memory.
 
     Returns
     -------
@@ -290,6 +306,7 @@ def replay(
     cluster_weights: list[float] = []
     converged: list[bool] = []
     ranges: list[np.ndarray] = []
+    stamps_ns: list[int | None] = []
     update_seconds: list[float] = []
     odometry_records = 0
     odom_at_update: np.ndarray | None = None  # odometry pose of the last sensor update
@@ -331,11 +348,14 @@ def replay(
             spreads.append(convergence.spread(estimate))
             cluster_weights.append(float(estimate.weight))
             converged.append(convergence.holds(estimate))
+            if not keep_ranges:
+                ranges.clear()
             ranges.append(record.ranges.astype(np.float32))
+            stamps_ns.append(record.stamp_ns)
             if writer is not None:
-                writer.write(record.stamp, pose)
+                writer.write(record.stamp, pose, record.stamp_ns)
             if on_scan is not None:
-                on_scan(ReplayStep(index, record, gate_open, pose, record.angles, pf))
+                on_scan(ReplayStep(index, record, gate_open, pose, record.angles, pf, estimate))
     if pf is None or first is None or estimate is None:
         raise LocalizerError(f"{source}: no laser scans")
 
@@ -361,4 +381,5 @@ def replay(
         odometry_records=odometry_records,
         weight_resets=int(pf.weight_resets),
         wall_seconds=time.perf_counter() - start,
+        stamps_ns=None if None in stamps_ns else np.asarray(stamps_ns, dtype=np.int64),
     )

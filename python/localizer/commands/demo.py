@@ -15,6 +15,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 
 from localizer.errors import LocalizerError
@@ -56,6 +57,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--particles", type=int, help=f"particles (default {DEMO_FILTER['particles']})")
     parser.add_argument("--method", help="ray casting: bl, rm, cddt, pcddt or glt (default: the run default)")
     parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
+    parser.add_argument("--format", choices=["cmu", "ros1", "ros2"], default="cmu",
+                        help="record the drive as a CMU log (default), a ROS 1 bag or a ROS 2 bag, and localize from it")
     parser.set_defaults(func=run)
 
 
@@ -83,14 +86,20 @@ def run(args: argparse.Namespace) -> int:
 
     sim_config = SimulationConfig.with_noise(NOISE, duration=DURATION)
     sim = simulate(map, sim_config, seed=args.seed)
-    sim.write(out)
+    log = sim.write(out, args.format, map=map)
     print(f"simulated {DURATION:.0f} s drive, noise '{NOISE}', {len(sim.scan_times)} scans")
 
     overrides = dict(DEMO_FILTER, seed=args.seed)
     flags = {"particles": args.particles, "ray_casting.method": args.method, "ray_casting.threads": args.threads}
     overrides.update({k: v for k, v in flags.items() if v is not None})
     config = RunConfig(laser=sim_config.laser).with_filter(**overrides)
-    with read_cmu_log(out / "log.log", laser=config.laser) as records:
+    if args.format == "cmu":
+        records: Any = read_cmu_log(log, laser=config.laser)
+    else:
+        from localizer.io.ros_bag import BagReader
+
+        records = BagReader(log)
+    with records:
         result = replay(map, records, config.filter, tum_path=out / "trajectory.tum", convergence=config.convergence)
     evaluation = evaluate(*read_tum(out / "ground_truth.tum"), *read_tum(out / "trajectory.tum"))
     metrics = evaluation.metrics()
@@ -110,6 +119,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"converged after {conv['time_s']:.1f} s of driving; from then on position error rmse "
           f"{after['ate_position_m']['rmse'] * 100:.1f} cm (max {after['ate_position_m']['max'] * 100:.1f} cm), "
           f"heading rmse {after['ate_heading_deg']['rmse']:.2f} deg")
-    print(f"wrote trajectory.png, errors.png, eval.json, trajectory.tum, log.log in {out} "
+    print(f"wrote trajectory.png, errors.png, eval.json, trajectory.tum, {log.name} in {out} "
           f"(total {time.perf_counter() - start:.1f} s)")
     return 0

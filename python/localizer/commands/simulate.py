@@ -1,7 +1,9 @@
-"""``localizer simulate``: a simulated drive with ground truth, written as a CMU log.
+"""``localizer simulate``: a simulated drive with ground truth, written as a CMU log or a ROS bag.
 
-Writes ``DIR/log.log`` (odometry and laser lines, replayable by ``localizer run``),
-``DIR/ground_truth.tum`` (the true robot-centre pose at each scan) and ``DIR/simulation.json``.
+Writes ``DIR/log.log`` (odometry and laser lines, replayable by ``localizer run``), or with
+``--format ros1`` / ``ros2`` the bag ``DIR/drive.bag`` / ``DIR/drive/`` (``/scan``, ``/odom``,
+``/tf``, ``/tf_static``, ``/map``; epoch stamps), and ``DIR/ground_truth.tum`` (the true
+robot-centre pose at each scan) and ``DIR/simulation.json``.
 """
 
 from __future__ import annotations
@@ -15,16 +17,17 @@ import numpy as np
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import CMU_LASER
 from localizer.io.records import LaserLayout
-from localizer.sim.simulator import NOISE_LEVELS, SimulationConfig, simulate
+from localizer.io.bag_writer import STORAGES
+from localizer.sim.simulator import FORMATS, NOISE_LEVELS, SimulationConfig, simulate
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "simulate",
-        help="simulate a drive through a map: CMU log + ground truth",
+        help="simulate a drive through a map: CMU log or ROS bag + ground truth",
         description="Drive a smooth collision-free path through MAP's free space and write the odometry "
-        "and laser scans as a CMU log (DIR/log.log) and the true poses (DIR/ground_truth.tum). Noise "
-        "levels are documented in localizer.simulate.",
+        "and laser scans as a CMU log (DIR/log.log) or a ROS bag (DIR/drive.bag, DIR/drive/) and the true "
+        "poses (DIR/ground_truth.tum). Noise levels are documented in localizer.sim.simulator.",
     )
     parser.add_argument("--map", required=True, type=Path, help="map: ROS .yaml, CMU .dat[.gz], or an image")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
@@ -34,7 +37,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (path, noise)")
     parser.add_argument("--beams", type=int, default=CMU_LASER.beams, help="laser beams per scan (default 180)")
     parser.add_argument("--fov", type=float, default=CMU_LASER.fov, help="laser field of view, radians (default pi)")
-    parser.add_argument("--format", choices=["cmu"], default="cmu", help="log format (CMU robot logs)")
+    parser.add_argument("--range-max", type=float, default=CMU_LASER.max_range, help="laser range max, metres (default 81.83)")
+    parser.add_argument("--laser-pose", type=float, nargs=3, metavar=("X", "Y", "YAW"), default=CMU_LASER.offset,
+                        help="laser mount on the robot, metres and radians (default 0.25 0 0)")
+    parser.add_argument("--laser-upside-down", action="store_true", help="bags: the laser is mounted upside down (roll = pi)")
+    parser.add_argument("--format", choices=list(FORMATS), default="cmu",
+                        help="cmu: a CMU log; ros1: a ROS 1 .bag; ros2: a ROS 2 bag directory")
+    parser.add_argument("--storage", choices=list(STORAGES), default="sqlite3", help="ROS 2 bag storage (default sqlite3)")
     parser.add_argument("--kidnap-at", type=float, metavar="T", help="teleport the robot to a random free pose at T s")
     parser.add_argument("--odometry-rate", type=float, default=40.0, help="odometry readings per second")
     parser.add_argument("--scan-rate", type=float, default=10.0, help="scans per second")
@@ -47,15 +56,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def config_from_args(args: argparse.Namespace) -> SimulationConfig:
     """The simulation configuration the flags describe."""
-    if args.beams < 1 or not args.fov > 0:
-        raise LocalizerError("--beams must be >= 1 and --fov > 0")
+    if args.beams < 1 or not args.fov > 0 or not args.range_max > 0:
+        raise LocalizerError("--beams must be >= 1, --fov and --range-max > 0")
     config = SimulationConfig.with_noise(
         args.noise,
         duration=args.duration,
         speed=args.speed,
         odometry_rate=args.odometry_rate,
         scan_rate=args.scan_rate,
-        laser=LaserLayout(args.beams, args.fov, CMU_LASER.offset, CMU_LASER.max_range),
+        laser=LaserLayout(args.beams, args.fov, tuple(float(v) for v in args.laser_pose), args.range_max),
         kidnap_at=args.kidnap_at,
     )
     overrides = {
@@ -76,10 +85,11 @@ def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     map = load_map(args.map)
     sim = simulate(map, config, seed=args.seed)
-    sim.write(args.out)
+    log = sim.write(args.out, args.format, map=map, storage=args.storage, upside_down=args.laser_upside_down)
     distance = float(np.linalg.norm(np.diff(sim.truth[:, :2], axis=0), axis=1).sum())
+    name = log.name + ("/" if log.is_dir() else "")
     print(
         f"simulated {config.duration:.0f} s, {distance:.1f} m driven, {len(sim.scan_times)} scans of "
-        f"{config.laser.beams} beams, noise {args.noise}; wrote log.log, ground_truth.tum, simulation.json in {args.out}"
+        f"{config.laser.beams} beams, noise {args.noise}; wrote {name}, ground_truth.tum, simulation.json in {args.out}"
     )
     return 0

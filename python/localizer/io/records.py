@@ -30,11 +30,16 @@ class Odometry:
         frame (only increments between poses mean anything in the map).
     source : str
         Where the record came from, for messages (``file:line``); empty if made in memory.
+    stamp_ns : int or None
+        The exact time, integer nanoseconds (ROS bags: the header stamp, epoch time); ``stamp``
+        is then ``stamp_ns / 1e9``, which a float64 keeps only to ~0.2 us at 1.7e9 s. ``None``
+        for readers whose times are plain seconds (CMU logs).
     """
 
     stamp: float
     pose: np.ndarray
     source: str = ""
+    stamp_ns: int | None = None
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,9 @@ class Scan:
     odometry : ndarray, shape (3,)
         The robot's odometry pose at ``stamp`` (see :class:`Odometry`).
     source : str
-        Where the record came from, for messages (``file:line``).
+        Where the record came from, for messages (``file:line``, ``BAG:/scan@STAMP``).
+    stamp_ns : int or None
+        The exact time, integer nanoseconds, or ``None`` (see :class:`Odometry`).
     """
 
     stamp: float
@@ -68,6 +75,7 @@ class Scan:
     laser_pose: np.ndarray
     odometry: np.ndarray
     source: str = ""
+    stamp_ns: int | None = None
 
 
 Record = Union[Odometry, Scan]

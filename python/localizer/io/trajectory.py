@@ -15,11 +15,20 @@ import numpy as np
 from localizer.errors import LocalizerError
 
 
-def _format_line(t: float, pose: np.ndarray) -> str:
+def format_stamp_ns(stamp_ns: int) -> str:
+    """Integer nanoseconds -> exact decimal seconds with 9 digits (``1700000000.123456789``)."""
+    stamp_ns = int(stamp_ns)
+    sign = "-" if stamp_ns < 0 else ""
+    seconds, nanoseconds = divmod(abs(stamp_ns), 1_000_000_000)
+    return f"{sign}{seconds}.{nanoseconds:09d}"
+
+
+def _format_line(t: float, pose: np.ndarray, stamp_ns: int | None = None) -> str:
     x, y, theta = (float(v) for v in pose)
     # A rotation by theta about +z: q = (0, 0, sin(theta/2), cos(theta/2)).
     qz, qw = np.sin(theta / 2.0), np.cos(theta / 2.0)
-    return f"{t:.6f} {x:.6f} {y:.6f} 0.000000 0.000000 0.000000 {qz:.9f} {qw:.9f}\n"
+    stamp = f"{t:.6f}" if stamp_ns is None else format_stamp_ns(stamp_ns)
+    return f"{stamp} {x:.6f} {y:.6f} 0.000000 0.000000 0.000000 {qz:.9f} {qw:.9f}\n"
 
 
 class TumWriter:
@@ -50,11 +59,15 @@ class TumWriter:
     ) -> None:
         self.close()
 
-    def write(self, t: float, pose: np.ndarray) -> None:
-        """Append the pose ``(x, y, theta)`` (metres, radians) at time ``t`` (seconds)."""
+    def write(self, t: float, pose: np.ndarray, stamp_ns: int | None = None) -> None:
+        """Append the pose ``(x, y, theta)`` (metres, radians) at time ``t`` (seconds).
+
+        With ``stamp_ns`` (integer nanoseconds) the time is printed exactly from it, with 9
+        decimals; without, ``t`` with 6 (the format of the CMU path).
+        """
         if self._file is None:
             raise RuntimeError("TumWriter.write outside its 'with' block")
-        self._file.write(_format_line(float(t), np.asarray(pose, dtype=float).reshape(3)))
+        self._file.write(_format_line(float(t), np.asarray(pose, dtype=float).reshape(3), stamp_ns))
         self._file.flush()
 
     def close(self) -> None:
@@ -63,7 +76,7 @@ class TumWriter:
             self._file = None
 
 
-def write_tum(path: str | Path, times: np.ndarray, poses: np.ndarray) -> None:
+def write_tum(path: str | Path, times: np.ndarray, poses: np.ndarray, stamps_ns: np.ndarray | None = None) -> None:
     """Write a whole trajectory.
 
     Parameters
@@ -73,14 +86,19 @@ def write_tum(path: str | Path, times: np.ndarray, poses: np.ndarray) -> None:
         Seconds.
     poses : array_like, shape (N, 3)
         ``(x, y, theta)``, metres and radians.
+    stamps_ns : array_like of int, shape (N,), optional
+        Exact times, integer nanoseconds: printed instead of ``times`` (see :meth:`TumWriter.write`).
     """
     times = np.asarray(times, dtype=float).reshape(-1)
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     if len(times) != len(poses):
         raise ValueError(f"{len(times)} times but {len(poses)} poses")
+    exact = [None] * len(times) if stamps_ns is None else [int(v) for v in np.asarray(stamps_ns).reshape(-1)]
+    if len(exact) != len(times):
+        raise ValueError(f"{len(times)} times but {len(exact)} stamps")
     with TumWriter(path) as writer:
-        for t, pose in zip(times, poses):
-            writer.write(t, pose)
+        for t, pose, stamp_ns in zip(times, poses, exact):
+            writer.write(t, pose, stamp_ns)
 
 
 def read_tum(path: str | Path) -> tuple[np.ndarray, np.ndarray]:

@@ -4,8 +4,8 @@ Real logs have no ground truth; this gives it. The robot drives a smooth path th
 free space (waypoints joined by shortest paths that keep clear of walls, smoothed, followed with
 bounded speed and turn rate), its odometry drifts like wheel odometry, and its laser readings are
 the exact ray-cast ranges (Bresenham, which is exact) with the beam model's own mixture of noise.
-The result is written as a CMU log that ``localizer run`` replays unchanged, plus the true poses
-in the TUM format.
+The result is written as a CMU log that ``localizer run`` replays unchanged, or as a ROS 1 or
+ROS 2 bag (stamps in epoch time from :data:`BAG_START_NS`), plus the true poses in the TUM format.
 
 Noise levels (``NOISE_LEVELS``; "none", "some", "more"), per odometry increment of distance
 ``d`` (m) and rotation ``r`` (rad) and per laser reading:
@@ -40,6 +40,13 @@ from localizer.errors import LocalizerError
 from localizer.io.cmu_log import CMU_LASER, write_cmu_log
 from localizer.io.records import LaserLayout, Odometry, Record
 from localizer.io.trajectory import write_tum
+
+#: Formats :meth:`Simulation.write` writes; the bags' file (ROS 1) or directory (ROS 2) name.
+FORMATS = ("cmu", "ros1", "ros2")
+BAG_NAMES = {"ros1": "drive.bag", "ros2": "drive"}
+#: Epoch time of a simulated bag's t = 0, integer nanoseconds (a 2024 date; odd digits to the
+#: nanosecond, so that a reader that rounds stamps through float seconds is caught).
+BAG_START_NS = 1_712_345_678_123_456_789
 from localizer.sim.path import Roadmap, drive, sample_path
 
 
@@ -241,14 +248,67 @@ class Simulation:
             else:
                 yield Odometry(float(t), pose)
 
-    def write(self, out_dir: str | Path) -> None:
-        """Write ``log.log`` (CMU format), ``ground_truth.tum`` (true pose at each scan time) and
-        ``simulation.json`` (the configuration, including the laser layout) into ``out_dir``."""
+    def write(
+        self,
+        out_dir: str | Path,
+        format: str = "cmu",
+        *,
+        map: Map | None = None,
+        storage: str = "sqlite3",
+        upside_down: bool = False,
+        start_ns: int = BAG_START_NS,
+    ) -> Path:
+        """Write the run and its ground truth into ``out_dir``.
+
+        Parameters
+        ----------
+        out_dir : path
+            Created. Gets ``ground_truth.tum`` (the true pose at each scan time),
+            ``simulation.json`` (the configuration, with the laser layout) and the log.
+        format : {"cmu", "ros1", "ros2"}
+            ``log.log`` (CMU, times from 0 s); or ``drive.bag`` (ROS 1) / the ROS 2 bag directory
+            ``drive/`` (:func:`localizer.io.bag_writer.write_drive_bag`: /scan, /odom, /tf,
+            /tf_static, /map), stamped in epoch time from ``start_ns`` (integer ns), which the
+            ground truth then keeps to the nanosecond.
+        map : Map, optional
+            The map, written on the bag's ``/map``.
+        storage : {"sqlite3", "mcap"}
+            ROS 2 storage.
+        upside_down : bool
+            Bags: the laser is mounted upside down (roll = pi).
+
+        Returns
+        -------
+        Path
+            The log: the CMU file, the ROS 1 bag file or the ROS 2 bag directory.
+        """
+        if format not in FORMATS:
+            raise LocalizerError(f"unknown log format {format!r}; choose one of {', '.join(FORMATS)}")
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        write_cmu_log(out / "log.log", self.records())
-        write_tum(out / "ground_truth.tum", self.scan_times, self.scan_truth)
-        (out / "simulation.json").write_text(json.dumps(asdict(self.config), indent=2) + "\n")
+        info = asdict(self.config)
+        if format == "cmu":
+            if upside_down:
+                raise LocalizerError("an upside-down laser needs a bag (--format ros1 or ros2): CMU logs cannot say so")
+            log = out / "log.log"
+            write_cmu_log(log, self.records())
+            write_tum(out / "ground_truth.tum", self.scan_times, self.scan_truth)
+        else:
+            from localizer.io.bag_writer import write_drive_bag
+
+            log = out / BAG_NAMES[format]
+            stamps = int(start_ns) + np.round(self.times * 1e9).astype(np.int64)
+            laser = self.config.laser
+            write_drive_bag(
+                log, 1 if format == "ros1" else 2, stamps_ns=stamps, is_scan=self.is_scan, odometry=self.odometry,
+                ranges=self.ranges, angle_min=float(laser.angles()[0]), angle_increment=laser.fov / laser.beams,
+                range_max=laser.max_range, laser_pose=np.asarray(laser.offset, dtype=float), upside_down=upside_down,
+                map=map, storage=storage, scan_rate=self.config.scan_rate,
+            )  # fmt: skip
+            write_tum(out / "ground_truth.tum", stamps[self.is_scan] / 1e9, self.scan_truth, stamps_ns=stamps[self.is_scan])
+            info.update(format=format, storage=storage if format == "ros2" else None, upside_down=upside_down, start_ns=int(start_ns))
+        (out / "simulation.json").write_text(json.dumps(info, indent=2) + "\n")
+        return log
 
 
 def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int = 0) -> Simulation:
