@@ -194,12 +194,14 @@ class BagReader:
         return f"{self.path}:{topic}@{format_stamp_ns(ns)}"
 
     def _connections(self, *topics: str) -> list[Any]:
-        return [c for c in self.reader.connections if c.topic in topics]
+        return [c for c in self.reader.connections if c.topic in topics and (c.topic != "/tf" or c.msgtype == TF_TYPE)]
 
     def _records(self) -> Iterator[Record]:
         reader = self.reader
+        static = [c for c in self._connections("/tf_static") if c.msgtype == TF_TYPE]
         with bag_errors(self.path, " (reading /tf_static)"):
-            for connection, _, raw in reader.messages(connections=self._connections("/tf_static")):
+            # (An empty connection list would mean every topic to rosbags.)
+            for connection, _, raw in reader.messages(connections=static) if static else ():
                 self._add_tf(reader.deserialize(raw, connection.msgtype), static=True)
         topics = [self.scan_topic, self.odom_topic or "/tf"]
         if self.laser_pose is None:
