@@ -178,7 +178,7 @@ class ReplayResult:
             "scans": self.scans,
             "updates": int(self.updated.sum()),
             "odometry_records": self.odometry_records,
-            "final_particles": int(len(self.particles)),
+            "final_particles": len(self.particles),
             "wall_seconds": self.wall_seconds,
             "update_seconds": timing,
             "updates_per_second": float(seconds.size / seconds.sum()) if seconds.sum() > 0 else None,

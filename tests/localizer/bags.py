@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from localizer.io.bag_writer import BagWriter
 from localizer.io.ros_messages import SCAN_TYPE, TF_TYPE
 

@@ -8,13 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
+from bags import T0, write_custom_bag
 from localizer.cli import main
 from localizer.errors import LocalizerError
 from localizer.io.ros_bag import BagReader, open_bag, read_map_topic
 from localizer.io.trajectory import read_tum
-
-from bags import T0, write_custom_bag
 from shared_data import DATA
 
 MAP = DATA / "mit-stata" / "building_31.yaml"

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
+from bags import write_scan_bag
 from localizer.core.config import FilterConfig
 from localizer.core.grid_map import Map
 from localizer.errors import LocalizerError
@@ -17,20 +17,26 @@ from localizer.experiments.sim_table import SIM_FILTER, THRESHOLDS, laser_range_
 from localizer.io.bag_writer import BagWriter
 from localizer.io.records import LaserLayout, Odometry, Scan
 from localizer.io.ros_bag import BagReader, read_map_topic
-from localizer.io.ros_messages import GRID_TYPE, SCAN_TYPE, TF_TYPE
-from localizer.io.ros_tf import TransformBuffer, laser_mount, transform_matrix, yaw_quaternion
+from localizer.io.ros_messages import GRID_TYPE, SCAN_TYPE
+from localizer.io.ros_tf import (
+    TransformBuffer,
+    laser_mount,
+    transform_matrix,
+    yaw_quaternion,
+)
 from localizer.io.trajectory import read_tum
 from localizer.replay import replay
 from localizer.sim.simulator import BAG_START_NS, Simulation, SimulationConfig, simulate
-
-from bags import write_scan_bag
 
 #: The laser of a typical ROS robot: 270 degrees, 1081 beams, 30 m, off centre and turned.
 WIDE_LASER = LaserLayout(1081, float(np.radians(270.0)), (0.2, 0.1, 0.3), 30.0)
 KINDS = {"ros1": ("ros1", "sqlite3"), "ros2-sqlite3": ("ros2", "sqlite3"), "ros2-mcap": ("ros2", "mcap")}
 
 
-def drive(map: Map, laser: LaserLayout = LaserLayout(), duration: float = 8.0, seed: int = 1) -> Simulation:
+CMU_LIKE = LaserLayout()
+
+
+def drive(map: Map, laser: LaserLayout = CMU_LIKE, duration: float = 8.0, seed: int = 1) -> Simulation:
     return simulate(map, SimulationConfig.with_noise("some", duration=duration, laser=laser), seed=seed)
 
 

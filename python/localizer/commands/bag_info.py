@@ -36,11 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def format_info(info: BagInfo, laser_pose: list[float] | None = None) -> str:
     """The report's text."""
     seconds = (info.end_ns - info.start_ns) / 1e9
-    lines = [
-        f"{info.path}: {info.kind}, {info.messages} messages, {seconds:.1f} s "
-        f"({format_stamp_ns(info.start_ns)} to {format_stamp_ns(info.end_ns)})",
-        "",
-    ]
+    span = f"({format_stamp_ns(info.start_ns)} to {format_stamp_ns(info.end_ns)})"
+    lines = [f"{info.path}: {info.kind}, {info.messages} messages, {seconds:.1f} s {span}", ""]
     width = max([len(t.topic) for t in info.topics] + [5])
     type_width = max([len(t.msgtype) for t in info.topics] + [4])
     lines.append(f"  {'topic':<{width}}  {'type':<{type_width}}  {'count':>7}  frame")

@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-
 from localizer.errors import LocalizerError
 
 #: The demo's drive.
@@ -63,15 +62,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from localizer.sim.demo_map import build_demo_map
     from localizer.eval.evaluate import evaluate, write_metrics
-    from localizer.io.maps import load_map
-    from localizer.plots import plot_errors, plot_replay
     from localizer.io.cmu_log import read_cmu_log
+    from localizer.io.maps import load_map
+    from localizer.io.trajectory import read_tum
+    from localizer.plots import plot_errors, plot_replay
     from localizer.replay import replay
     from localizer.run_config import RunConfig
+    from localizer.sim.demo_map import build_demo_map
     from localizer.sim.simulator import SimulationConfig, simulate
-    from localizer.io.trajectory import read_tum
 
     start = time.perf_counter()
     out = args.out

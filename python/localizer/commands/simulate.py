@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from localizer.errors import LocalizerError
+from localizer.io.bag_writer import STORAGES
 from localizer.io.cmu_log import CMU_LASER
 from localizer.io.records import LaserLayout
-from localizer.io.bag_writer import STORAGES
 from localizer.sim.simulator import FORMATS, NOISE_LEVELS, SimulationConfig, simulate
 
 

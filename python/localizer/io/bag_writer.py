@@ -15,14 +15,26 @@ from types import TracebackType
 from typing import Any
 
 import numpy as np
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-
 from localizer.core.grid_map import Map
 from localizer.core.se2 import compose, relative
 from localizer.errors import LocalizerError
 from localizer.io.ros_messages import (
-    GRID_TYPE, ODOMETRY_TYPE, POSE_ARRAY_TYPE, POSE_COV_TYPE, SCAN_TYPE, TF_TYPE, Messages,
+    GRID_TYPE,
+    ODOMETRY_TYPE,
+    POSE_ARRAY_TYPE,
+    POSE_COV_TYPE,
+    SCAN_TYPE,
+    TF_TYPE,
+    Messages,
 )  # fmt: skip
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 
 STORAGES = ("sqlite3", "mcap")
 _NEVER = QosTime(sec=2147483647, nsec=4294967295)
@@ -60,7 +72,8 @@ class BagWriter:
 
             self._writer: Any = Writer1(self.path)
         else:
-            from rosbags.rosbag2 import StoragePlugin, Writer as Writer2
+            from rosbags.rosbag2 import StoragePlugin
+            from rosbags.rosbag2 import Writer as Writer2
 
             plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
             self._writer = Writer2(self.path, version=Writer2.VERSION_LATEST, storage_plugin=plugin)
@@ -74,7 +87,7 @@ class BagWriter:
         elif self.path.exists():
             raise LocalizerError(f"{self.path}: exists and is not a bag; not overwriting it")
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         self._writer.open()
         return self
 
@@ -194,7 +207,7 @@ class ResultBag(BagWriter):
         super().__init__(path, ros, storage)
         self.map_frame, self.odom_frame = map_frame, odom_frame
 
-    def __enter__(self) -> "ResultBag":
+    def __enter__(self) -> ResultBag:
         super().__enter__()
         self.add_topic("/amcl_pose", POSE_COV_TYPE)
         self.add_topic("/particlecloud", POSE_ARRAY_TYPE)

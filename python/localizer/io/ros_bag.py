@@ -28,14 +28,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from localizer.errors import LocalizerError
-from localizer.io.records import Odometry, Record, Scan
-from localizer.io.ros_messages import GRID_TYPE, ODOMETRY_TYPE, SCAN_TYPE, TF_TYPE, grid_to_map, pose_se2, scan_geometry, stamp_ns
-from localizer.io.ros_tf import TransformBuffer, laser_mount, matrix_se2
-from localizer.io.trajectory import format_stamp_ns
 from localizer.core.grid_map import Map
 from localizer.core.se2 import wrap_angle
+from localizer.errors import LocalizerError
+from localizer.io.records import Odometry, Record, Scan
+from localizer.io.ros_messages import (
+    GRID_TYPE,
+    ODOMETRY_TYPE,
+    SCAN_TYPE,
+    TF_TYPE,
+    grid_to_map,
+    pose_se2,
+    scan_geometry,
+    stamp_ns,
+)
+from localizer.io.ros_tf import TransformBuffer, laser_mount
+from localizer.io.trajectory import format_stamp_ns
 
 #: How long a scan waits for its odometry and transforms, in header time of the later scans.
 TF_WAIT_NS = 2_000_000_000
@@ -57,7 +65,7 @@ def bag_errors(path: Path, what: str = "") -> Iterator[None]:
         yield
     except LocalizerError:
         raise
-    except Exception as error:  # rosbags raises many kinds on truncated or corrupt input
+    except Exception as error:  # noqa: BLE001 - rosbags raises many kinds on truncated or corrupt input
         detail = " ".join(str(error).split()) or type(error).__name__
         raise LocalizerError(f"{path}: truncated or corrupt bag{what}: {detail[:300]}") from None
 
@@ -178,7 +186,7 @@ class BagReader:
         self._odom_out: deque[int] = deque()  # stamps of odometry records not yet yielded
         self._mounts: dict[str, tuple[np.ndarray, bool]] = {}
 
-    def __enter__(self) -> "BagReader":
+    def __enter__(self) -> BagReader:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -259,7 +267,8 @@ class BagReader:
         self._odom_out.append(ns)
 
     def _odometry_at(self, ns: int) -> tuple[str, np.ndarray | None]:
-        """("ok", pose), ("wait", None), ("before", None), ("after"-able "wait"), or ("nochain", None)."""
+        """The odometry pose at ``ns``: ("ok", pose (3,)); or "wait" (no odometry at or after
+        ``ns`` yet), "before" (the odometry starts after ``ns``), "nochain" (no /tf chain yet)."""
         if self.odom_topic is not None:
             odom = self._odom
             if not odom or odom[-1][0] < ns:
@@ -282,8 +291,8 @@ class BagReader:
             return "wait", None
         if not earlier:
             return "before", None
-        matrix = self.tf.lookup(self.odom_frame, self.base_frame, ns)
-        return ("ok", matrix_se2(matrix)) if matrix is not None else ("wait", None)
+        pose = self.tf.lookup_pose(self.odom_frame, self.base_frame, ns)
+        return ("ok", pose) if pose is not None else ("wait", None)
 
     def _mount(self, frame: str, ns: int) -> tuple[str, tuple[np.ndarray, bool] | None]:
         """The laser's mount (pose, upside down) in the base frame at ``ns``, or why not."""

@@ -13,10 +13,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from localizer.errors import LocalizerError
-from localizer.io.ros_bag import bag_errors, bag_kind, choose_topic, open_bag, topics_of_type
-from localizer.io.ros_messages import GRID_TYPE, ODOMETRY_TYPE, SCAN_TYPE, TF_TYPE, stamp_ns
+from localizer.io.ros_bag import (
+    bag_errors,
+    bag_kind,
+    choose_topic,
+    open_bag,
+    topics_of_type,
+)
+from localizer.io.ros_messages import (
+    GRID_TYPE,
+    ODOMETRY_TYPE,
+    SCAN_TYPE,
+    TF_TYPE,
+    stamp_ns,
+)
 from localizer.io.ros_tf import TransformBuffer, laser_mount
 
 #: How many ``/tf`` messages are read to find the dynamic frames.

@@ -11,12 +11,11 @@ import math
 from typing import Any
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
-from rosbags.typesys.store import Typestore
-
 from localizer.core.grid_map import Map
 from localizer.io.maps import DEFAULT_FREE_THRESH, DEFAULT_OCCUPIED_THRESH, classify
 from localizer.io.ros_tf import yaw_quaternion
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
 
 SCAN_TYPE = "sensor_msgs/msg/LaserScan"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"

@@ -18,8 +18,8 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from localizer.errors import LocalizerError
+from localizer.io.trajectory import format_stamp_ns
 
 
 def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
@@ -116,6 +116,9 @@ class _Edge:
     stamps: deque[int] = field(default_factory=deque)
     samples: deque[tuple[np.ndarray, np.ndarray]] = field(default_factory=deque)  # (translation (3,), quaternion (4,))
 
+    planar: bool = True  # every transform a rotation about z only (the 2D fast path applies)
+    static_se2: tuple[float, float, float] | None = None
+
     def at(self, stamp_ns: int) -> np.ndarray | None:
         """The transform parent <- child at ``stamp_ns``, or None outside the samples."""
         if self.static is not None:
@@ -130,6 +133,43 @@ class _Edge:
         u = (stamp_ns - self.stamps[i - 1]) / (self.stamps[i] - self.stamps[i - 1])
         return transform_matrix(tuple(t0 + u * (t1 - t0)), tuple(_slerp(q0, q1, u)))
 
+    def se2_at(self, stamp_ns: int) -> tuple[float, float, float] | None:
+        """The planar transform ``(x, y, yaw)`` at ``stamp_ns`` (for planar edges; the same
+        interpolation as :meth:`at`: slerp about z is linear in yaw the shorter way)."""
+        if self.static_se2 is not None:
+            return self.static_se2
+        stamps = self.stamps
+        if not stamps or not stamps[0] <= stamp_ns <= stamps[-1]:
+            return None
+        i = bisect_left(stamps, stamp_ns)
+        t1, q1 = self.samples[i]
+        yaw1 = 2.0 * math.atan2(q1[2], q1[3])
+        if stamps[i] == stamp_ns or i == 0:
+            return (float(t1[0]), float(t1[1]), yaw1)
+        t0, q0 = self.samples[i - 1]
+        u = (stamp_ns - stamps[i - 1]) / (stamps[i] - stamps[i - 1])
+        yaw0 = 2.0 * math.atan2(q0[2], q0[3])
+        turn = (yaw1 - yaw0 + math.pi) % (2 * math.pi) - math.pi
+        return (float(t0[0] + u * (t1[0] - t0[0])), float(t0[1] + u * (t1[1] - t0[1])), yaw0 + u * turn)
+
+
+#: Largest |qx|, |qy| of a quaternion taken for a rotation about z alone.
+PLANAR_TOLERANCE = 1e-9
+
+
+def _is_planar(rotation: tuple[float, float, float, float]) -> bool:
+    return abs(rotation[0]) < PLANAR_TOLERANCE and abs(rotation[1]) < PLANAR_TOLERANCE
+
+
+def _compose_se2(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2])
+
+
+def _invert_se2(a: tuple[float, float, float]) -> tuple[float, float, float]:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
+
 
 class TransformBuffer:
     """Static and dynamic transforms of a recording, looked up between frames at a time.
@@ -143,6 +183,7 @@ class TransformBuffer:
     def __init__(self, source: str = "/tf") -> None:
         self.source = source
         self.edges: dict[str, _Edge] = {}
+        self._chains: dict[tuple[str, str], list[tuple[str, bool]] | None] = {}  # emptied when the tree changes
 
     def add(self, parent: str, child: str, stamp_ns: int, translation: tuple[float, float, float],
             rotation: tuple[float, float, float, float], static: bool, topic: str = "/tf") -> None:
@@ -155,17 +196,23 @@ class TransformBuffer:
         """
         parent, child = parent.lstrip("/"), child.lstrip("/")
         edge = self.edges.get(child)
+        planar = _is_planar(rotation)  # (z offsets do not move x, y under rotations about z)
         if static:
-            self.edges[child] = _Edge(parent, transform_matrix(translation, rotation))
+            self._chains.clear()
+            se2 = (float(translation[0]), float(translation[1]), 2.0 * math.atan2(rotation[2], rotation[3]))
+            self.edges[child] = _Edge(parent, transform_matrix(translation, rotation), planar=planar,
+                                      static_se2=se2 if planar else None)  # fmt: skip
             return
         if edge is None or edge.parent != parent or edge.static is not None:
+            self._chains.clear()
             edge = self.edges[child] = _Edge(parent)
+        edge.planar = edge.planar and planar
         if edge.stamps and stamp_ns <= edge.stamps[-1]:
             if stamp_ns == edge.stamps[-1]:
                 return  # the same transform again (several publishers or a repeated message)
             raise LocalizerError(
-                f"{self.source}: {topic} {parent} -> {child}: stamp {stamp_ns / 1e9:.9f} goes back in time "
-                f"(after {edge.stamps[-1] / 1e9:.9f})"
+                f"{self.source}: {topic} {parent} -> {child}: stamp {format_stamp_ns(stamp_ns)} goes back in time "
+                f"(after {format_stamp_ns(edge.stamps[-1])})"
             )
         edge.stamps.append(stamp_ns)
         edge.samples.append((np.asarray(translation, dtype=float), np.asarray(rotation, dtype=float)))
@@ -180,6 +227,12 @@ class TransformBuffer:
             None when the frames are not connected (yet).
         """
         target, source = target.lstrip("/"), source.lstrip("/")
+        key = (target, source)
+        if key not in self._chains:
+            self._chains[key] = self._find_chain(target, source)
+        return self._chains[key]
+
+    def _find_chain(self, target: str, source: str) -> list[tuple[str, bool]] | None:
         up_source = self._ancestors(source)
         up_target = self._ancestors(target)
         common = next((frame for frame in up_source if frame in up_target), None)
@@ -213,6 +266,9 @@ class TransformBuffer:
         if chain is None:
             return None
         # Compose source -> ... -> target: points of `source` mapped into `target`.
+        if all(self.edges[child].planar for child, _ in chain):
+            pose = self.lookup_se2(chain, stamp_ns)
+            return None if pose is None else se2_matrix(np.array(pose))
         result = np.eye(4)
         for child, inverted in chain:
             step = self.edges[child].at(stamp_ns)
@@ -222,6 +278,25 @@ class TransformBuffer:
                 result = np.linalg.inv(step) @ result
             else:
                 result = step @ result
+        return result
+
+    def lookup_pose(self, target: str, source: str, stamp_ns: int) -> np.ndarray | None:
+        """The planar part ``(x, y, yaw)`` (3,) of :meth:`lookup` (fast for planar chains)."""
+        chain = self.chain(target, source)
+        if chain is not None and all(self.edges[child].planar for child, _ in chain):
+            pose = self.lookup_se2(chain, stamp_ns)
+            return None if pose is None else np.array([pose[0], pose[1], math.remainder(pose[2], 2 * math.pi)])
+        matrix = self.lookup(target, source, stamp_ns)
+        return None if matrix is None else matrix_se2(matrix)
+
+    def lookup_se2(self, chain: list[tuple[str, bool]], stamp_ns: int) -> tuple[float, float, float] | None:
+        """The planar transform along a chain of planar edges (:meth:`chain`), or None."""
+        result = (0.0, 0.0, 0.0)
+        for child, inverted in chain:
+            step = self.edges[child].se2_at(stamp_ns)
+            if step is None:
+                return None
+            result = _compose_se2(_invert_se2(step), result) if inverted else _compose_se2(step, result)
         return result
 
     def is_static(self, chain: list[tuple[str, bool]]) -> bool:

@@ -33,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 import rangelib
-
 from localizer.core.grid_map import Map
 from localizer.core.se2 import compose, relative, wrap_angle
 from localizer.errors import LocalizerError
@@ -193,7 +192,7 @@ class SimulationConfig:
     kidnap_at: float | None = None
 
     @classmethod
-    def with_noise(cls, level: str, **kwargs: object) -> "SimulationConfig":
+    def with_noise(cls, level: str, **kwargs: object) -> SimulationConfig:
         """Config with the odometry and scan noise of a named level ("none", "some", "more")."""
         if level not in NOISE_LEVELS:
             raise LocalizerError(f"unknown noise level {level!r}; choose one of {', '.join(NOISE_LEVELS)}")
