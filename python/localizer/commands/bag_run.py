@@ -10,7 +10,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from localizer.errors import LocalizerError
 from localizer.io.bag_writer import ResultBag, result_bag_path
@@ -103,6 +102,3 @@ def summary(reader: BagReader) -> dict[str, Any]:
         "scans_dropped": dict(reader.dropped),
     }
 
-
-def mount_text(pose: np.ndarray) -> str:
-    return f"({pose[0]:.3f} m, {pose[1]:.3f} m, {np.degrees(pose[2]):.1f} deg)"
