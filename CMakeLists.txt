@@ -24,9 +24,12 @@ add_library(rangelib STATIC
   cpp/src/cddt.cpp
   cpp/src/giant_lut.cpp
   cpp/src/structure_file.cpp
+  cpp/src/likelihood_field.cpp
 )
 # Its loop of std::floor vectorizes only without -ftrapping-math (see the file).
 set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# No FMA contraction: its AVX2 and scalar paths must give the same bits in every build.
+set_source_files_properties(cpp/src/likelihood_field.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(rangelib PUBLIC cpp/include)
 target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_options(rangelib PUBLIC -O3 -Wall -Wextra -Wpedantic)
@@ -37,7 +40,7 @@ endif()
 if(RANGELIB_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_rangelib cpp/bindings/module.cpp)
+  pybind11_add_module(_rangelib cpp/bindings/module.cpp cpp/bindings/likelihood_field.cpp)
   target_link_libraries(_rangelib PRIVATE rangelib)
   install(TARGETS _rangelib DESTINATION rangelib)
 endif()

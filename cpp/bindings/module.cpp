@@ -21,6 +21,8 @@
 namespace py = pybind11;
 using namespace rangelib;
 
+void bind_likelihood_field(py::module_& m);  // likelihood_field.cpp
+
 namespace {
 
 using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
@@ -431,6 +433,7 @@ ndarray, same shape, float64
     World ``(x, y)``, metres.)");
 
   m.def("hardware_threads", &hardware_threads, "Number of hardware threads.");
+  bind_likelihood_field(m);
 
   bind_grid_method<Bresenham>(m, "Bresenham", "Exact cell-by-cell ray walk (BL).");
   bind_grid_method<RayMarching>(m, "RayMarching",

@@ -1,0 +1,218 @@
+// Python binding of the likelihood field: argument checking and conversion only.
+#include "rangelib/likelihood_field.hpp"
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <array>
+#include <string>
+#include <vector>
+
+namespace py = pybind11;
+using namespace rangelib;
+
+namespace {
+
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using Triple = std::array<double, 3>;
+
+std::string shape_of(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+/// `obj` as a C-contiguous float64 array, if it holds real numbers: shape (K,) for cols < 0,
+/// else (N, cols); `expected` names the shape in the error.
+DoubleArray real_array(const py::handle& obj, const char* name, const char* expected,
+                       py::ssize_t cols) {
+  py::array a = py::array::ensure(obj);
+  const char kind = a ? a.dtype().kind() : 'O';
+  if (kind != 'f' && kind != 'i' && kind != 'u')
+    throw py::type_error(std::string(name) + " must be an array of real numbers, got " +
+                         (a ? "dtype " + std::string(py::str(a.dtype())) : "a non-array"));
+  const bool ok = cols < 0 ? a.ndim() == 1 : a.ndim() == 2 && a.shape(1) == cols;
+  if (!ok)
+    throw py::value_error(std::string(name) + " must have shape " + expected + ", got " +
+                          shape_of(a));
+  return DoubleArray::ensure(a);
+}
+
+/// `out` as a writable C-contiguous float64 array of n values, or a new one when None.
+py::array_t<double> output(const py::object& out, py::ssize_t n) {
+  if (out.is_none()) return py::array_t<double>(n);
+  if (!py::isinstance<py::array>(out)) throw py::value_error("out must be a numpy array");
+  py::array a = py::reinterpret_borrow<py::array>(out);
+  if (!a.dtype().is(py::dtype::of<double>()))
+    throw py::value_error("out must have dtype float64, got " + std::string(py::str(a.dtype())));
+  if (a.ndim() != 1 || a.shape(0) != n)
+    throw py::value_error("out has shape " + shape_of(a) + ", expected (" + std::to_string(n) +
+                          ",)");
+  if (!(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error("out must be C-contiguous and writeable");
+  return py::reinterpret_borrow<py::array_t<double>>(out);
+}
+
+const char* kClassDoc = R"(Likelihood field sensor model (Probabilistic Robotics 6.4; ROS AMCL's ``likelihood_field``).
+
+Holds, for every cell, the exact Euclidean distance from its centre to the centre of the nearest
+occupied cell (the squared distance in cells, capped just past ``max_dist``, as uint16: 2 bytes
+per cell). ``eval_sensor_model`` weighs particles against a scan through it.
+
+Endpoints are treated as AMCL treats them: the cell holding a beam's endpoint is looked up; an
+endpoint off the map is at ``max_dist``; an endpoint in an unknown cell gets that cell's
+distance to the nearest occupied cell, like any other cell, unless ``unknown`` is given, which
+puts its unoccupied cells at ``max_dist`` (so that beams ending in unexplored space are not
+rewarded for being near a wall).
+
+Parameters
+----------
+grid : OccupancyGrid
+max_dist : float
+    Distance cap, metres (AMCL's ``laser_likelihood_max_dist``, default 2 m). At most 255 cells.
+unknown : array_like, shape (H, W), bool, optional
+    Unknown cells, to be treated as ``max_dist`` away from any obstacle. Default: none.)";
+
+const char* kDistanceDoc = R"(Distance from each point's cell to the nearest occupied cell.
+
+Parameters
+----------
+points : array_like, shape (M, 2)
+    World points ``(x, y)``, metres.
+
+Returns
+-------
+ndarray, shape (M,), float64
+    Metres from the centre of the cell holding each point to the centre of the nearest occupied
+    cell, capped at ``max_dist``; ``max_dist`` off the map and (with ``unknown``) in unknown
+    cells; NaN for a non-finite point.)";
+
+const char* kSensorDoc = R"(Likelihood-field weight of one scan for each pose, fused: no (N, K) array.
+
+For each pose the laser pose is the pose composed with ``laser_pose``; beam ``j`` ends at the
+laser pose moved by ``(r_j cos a_j, r_j sin a_j)`` in its frame, and ``d_j`` is the distance of
+that endpoint's cell (see ``distance``). Then
+
+    log L = sum_j log(z_hit * N(d_j; 0, sigma_hit) + z_rand / range_max)
+
+with ``N`` the normalized Gaussian density (1/m, as ``z_rand / range_max``): the product of the
+beams' likelihoods, the book's ``likelihood_field_range_finder_model``. AMCL and Beluga instead
+add up ``p ** 3`` per beam, a heuristic that is not a likelihood and saturates as beams are
+added; the product is, and ``squash`` (< 1, e.g. 1 / K) tempers it for beams that are not
+independent.
+
+Beams whose range is NaN (dropped), infinite, negative or at least ``range_max`` (AMCL skips
+max-range readings) are left out; a pose with no beam left gets log weight 0.
+
+Parameters
+----------
+poses : array_like, shape (N, 3)
+    Robot poses ``(x, y, theta)``, metres and radians, world frame.
+angles : array_like, shape (K,)
+    Beam angles relative to the laser heading, radians.
+ranges : array_like, shape (K,)
+    Measured ranges, metres.
+sigma_hit : float
+    Standard deviation of the hit Gaussian, metres (> 0).
+z_hit, z_rand : float
+    Mixture weights of the hit Gaussian and of the uniform random reading (>= 0, not both 0).
+range_max : float
+    Sensor maximum range, metres (> 0).
+laser_pose : (float, float, float)
+    Laser pose ``(x, y, yaw)`` in the robot frame, metres and radians.
+squash : float
+    Exponent of each pose's likelihood (> 0).
+log : bool
+    Return ``squash * log L`` (default) instead of ``L ** squash``.
+threads : int
+    Worker threads, 0 = all cores. Results do not depend on it.
+out : ndarray, shape (N,), float64, optional
+    Array to fill (C-contiguous).
+
+Returns
+-------
+ndarray, shape (N,), float64
+    Per-pose (log-)weights; NaN for a non-finite pose, and for every pose if a beam that is
+    used has a non-finite angle.)";
+
+}  // namespace
+
+void bind_likelihood_field(py::module_& m) {
+  py::class_<LikelihoodField>(m, "LikelihoodField", kClassDoc)
+      .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_dist,
+                       const py::object& unknown_obj) {
+             if (!g) throw py::type_error("grid must be an OccupancyGrid");
+             std::vector<std::uint8_t> unknown;
+             if (!unknown_obj.is_none()) {
+               py::array a = py::array::ensure(unknown_obj);
+               if (!a || (a.dtype().kind() != 'b' && a.dtype().kind() != 'i' &&
+                          a.dtype().kind() != 'u'))
+                 throw py::type_error("unknown must be a bool array");
+               if (a.ndim() != 2 || a.shape(0) != g->height() || a.shape(1) != g->width())
+                 throw py::value_error("unknown must have the grid's shape (" +
+                                       std::to_string(g->height()) + ", " +
+                                       std::to_string(g->width()) + "), got " + shape_of(a));
+               const py::array nonzero = py::module_::import("numpy").attr("not_equal")(a, 0);
+               auto bytes = py::array_t<std::uint8_t, py::array::c_style |
+                                                          py::array::forcecast>::ensure(nonzero);
+               unknown.assign(bytes.data(), bytes.data() + bytes.size());
+             }
+             std::shared_ptr<const OccupancyGrid> grid = g;
+             py::gil_scoped_release release;
+             return LikelihoodField(grid, max_dist, unknown);
+           }),
+           py::arg("grid"), py::arg("max_dist") = 2.0, py::arg("unknown") = py::none())
+      .def_property_readonly("grid", [](const LikelihoodField& self) {
+             return std::const_pointer_cast<OccupancyGrid>(self.grid_ptr());
+           }, "The OccupancyGrid the field was built for.")
+      .def_property_readonly("max_dist", &LikelihoodField::max_dist, "Distance cap, metres.")
+      .def_property_readonly("unknown_is_far", &LikelihoodField::unknown_is_far,
+                             "Whether an unknown mask puts its cells at max_dist.")
+      .def_property_readonly("memory_bytes", &LikelihoodField::memory_bytes,
+                             "Bytes of the stored field (2 per cell).")
+      .def("distance",
+           [](const LikelihoodField& self, const py::object& points_obj) {
+             const DoubleArray pts = real_array(points_obj, "points", "(M, 2)", 2);
+             const std::size_t n = pts.shape(0);
+             py::array_t<double> out{py::ssize_t(n)};
+             const double* p = pts.data();
+             double* o = out.mutable_data();
+             py::gil_scoped_release release;
+             self.distance(p, n, o);
+             return out;
+           },
+           py::arg("points"), kDistanceDoc)
+      .def("eval_sensor_model",
+           [](const LikelihoodField& self, const py::object& poses_obj,
+              const py::object& angles_obj, const py::object& ranges_obj, double sigma_hit,
+              double z_hit, double z_rand, double range_max, const Triple& laser, double squash,
+              bool log, int threads, const py::object& out_obj) {
+             const DoubleArray poses = real_array(poses_obj, "poses", "(N, 3) of (x, y, theta)", 3);
+             const DoubleArray angles = real_array(angles_obj, "angles", "(K,)", -1);
+             const DoubleArray ranges = real_array(ranges_obj, "ranges", "(K,)", -1);
+             const std::size_t n = poses.shape(0), k = angles.shape(0);
+             if (std::size_t(ranges.shape(0)) != k)
+               throw py::value_error("ranges has " + std::to_string(ranges.shape(0)) +
+                                     " values but angles has " + std::to_string(k));
+             if (threads < 0)
+               throw py::value_error("threads must be >= 0 (0 = all cores), got " +
+                                     std::to_string(threads));
+             const LikelihoodFieldParams params{sigma_hit, z_hit, z_rand, range_max,
+                                                {laser[0], laser[1], laser[2]}, squash, log};
+             check_params(params);
+             py::array_t<double> out = output(out_obj, py::ssize_t(n));
+             double* o = out.mutable_data();
+             {
+               py::gil_scoped_release release;
+               self.eval_sensor_model(poses.data(), n, angles.data(), ranges.data(), k, params,
+                                      o, threads);
+             }
+             return out;
+           },
+           py::arg("poses"), py::arg("angles"), py::arg("ranges"), py::kw_only(),
+           py::arg("sigma_hit"), py::arg("z_hit"), py::arg("z_rand"), py::arg("range_max"),
+           py::arg("laser_pose") = Triple{0.0, 0.0, 0.0}, py::arg("squash") = 1.0,
+           py::arg("log") = true, py::arg("threads") = 0, py::arg("out") = py::none(),
+           kSensorDoc);
+}

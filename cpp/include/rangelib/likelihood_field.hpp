@@ -1,0 +1,101 @@
+// The likelihood field sensor model (Probabilistic Robotics 6.4; ROS AMCL's `likelihood_field`):
+// the distance from each cell to the nearest occupied cell, stored once, and the fused kernel
+// that weighs particles against a scan through it.
+#pragma once
+
+#include "rangelib/grid.hpp"
+#include "rangelib/huge_page_allocator.hpp"
+#include "rangelib/likelihood_field_kernel.hpp"
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace rangelib {
+
+/// Parameters of one likelihood-field evaluation (metres and radians).
+struct LikelihoodFieldParams {
+  double sigma_hit;  ///< std of the hit Gaussian, metres (> 0)
+  double z_hit;      ///< weight of the hit Gaussian (>= 0)
+  double z_rand;     ///< weight of the uniform random-reading density (>= 0)
+  double range_max;  ///< sensor maximum range, metres (> 0): readings at or beyond it are skipped
+  Pose2 laser_pose;  ///< laser pose in the robot frame
+  double squash = 1.0;  ///< exponent of each particle's likelihood (> 0)
+  bool log = true;      ///< return squash * log L instead of L ** squash
+};
+
+/// Throws std::invalid_argument with a clear message unless `p` is usable.
+void check_params(const LikelihoodFieldParams& p);
+
+/// The distance field of an occupancy grid and the likelihood field model over it.
+///
+/// Each cell holds the squared distance, in cells, from its centre to the centre of the nearest
+/// occupied cell (the exact Euclidean distance transform of edt.hpp, which is integer when
+/// squared), as uint16 capped at `cap()`: the first squared distance beyond `max_dist`. That is
+/// 2 bytes per cell, exact, and independent of the model's parameters, which a call turns into
+/// a table of log p indexed by squared distance (cap() + 1 entries, 13 KB at AMCL's 2 m on a
+/// 5 cm grid). So max_dist is at most kMaxCells cells.
+///
+/// Endpoints as AMCL treats them: the cell that holds the endpoint is looked up (its centre's
+/// distance); an endpoint off the map is at max_dist (the grid's far edges are off it, as in
+/// AMCL); an unknown cell is like any other cell
+/// (its distance to the nearest occupied cell), unless an unknown mask was given, which puts
+/// the mask's unoccupied cells at max_dist.
+class LikelihoodField {
+ public:
+  /// Longest max_dist in cells: its squared distances, plus one, must fit in uint16.
+  static constexpr int kMaxCells = 255;
+
+  /// `unknown`: empty, or height * width bytes, row-major, nonzero for an unknown cell.
+  /// Throws std::invalid_argument for max_dist not positive and finite, over kMaxCells cells,
+  /// a mask of the wrong size, or a grid too large for 32-bit cell indices.
+  LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, double max_dist,
+                  const std::vector<std::uint8_t>& unknown = {});
+
+  const OccupancyGrid& grid() const { return *grid_; }
+  const std::shared_ptr<const OccupancyGrid>& grid_ptr() const { return grid_; }
+  double max_dist() const { return max_dist_; }
+  bool unknown_is_far() const { return unknown_is_far_; }
+  /// The stored value of a distance beyond max_dist (and of off-map and masked endpoints).
+  std::uint16_t cap() const { return cap_; }
+  std::size_t memory_bytes() const { return field_.size() * sizeof(std::uint16_t); }
+  /// Index of the stored value of world point (x, y) (finite), the ring's for off-grid points.
+  std::size_t index_of(double x, double y) const;
+
+  /// out[i] = distance in metres from world point (xy[2i], xy[2i+1])'s cell to the nearest
+  /// occupied cell, capped at max_dist; max_dist off the map; NaN for a non-finite point.
+  void distance(const double* xy, std::size_t m, double* out) const;
+
+  /// The likelihood field model (Probabilistic Robotics 6.4, table 6.3) of one scan for each
+  /// pose poses[3i .. 3i+3) = (x, y, theta): with each used beam's endpoint, the laser pose
+  /// (pose composed with params.laser_pose) moved by (r cos a, r sin a), and d its cell's
+  /// distance (above),
+  ///   log L = sum_j log(z_hit * N(d_j; 0, sigma_hit) + z_rand / range_max),
+  /// N the normalized Gaussian density. out[i] = squash * log L (params.log) or
+  /// exp(squash * log L); 0 (or 1) when no beam is used; NaN for a non-finite pose, and for
+  /// every pose when a used beam's angle is not finite. Beams whose range is not in
+  /// [0, range_max) (NaN, infinite, negative, max range) are skipped. Threads over blocks of
+  /// poses; each pose's sum runs in beam order, so results do not depend on the thread count
+  /// or on whether the build has AVX2. Throws std::invalid_argument for bad parameters.
+  void eval_sensor_model(const double* poses, std::size_t n, const double* angles,
+                         const double* ranges, std::size_t k, const LikelihoodFieldParams& params,
+                         double* out, int threads) const;
+
+  /// log p of each stored value q = 0 .. cap(): p = z_hit * N(d; 0, sigma_hit) +
+  /// z_rand / range_max, d = min(sqrt(q) * resolution, max_dist) (d = max_dist at cap()).
+  std::vector<double> log_likelihoods(const LikelihoodFieldParams& params) const;
+
+ private:
+  FieldLookup lookup(const double* log_p) const;
+
+  std::shared_ptr<const OccupancyGrid> grid_;
+  double max_dist_;
+  bool unknown_is_far_;
+  std::uint16_t cap_;
+  // (H + 2) x (W + 2) values, row-major: the grid inside a ring of cap() (see FieldLookup),
+  // then one of padding so that a 32-bit gather of the last value stays inside.
+  std::vector<std::uint16_t, HugePageAllocator<std::uint16_t>> field_;
+};
+
+}  // namespace rangelib

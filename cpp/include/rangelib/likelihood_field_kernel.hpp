@@ -1,0 +1,61 @@
+// The likelihood field model's inner loop: a block of laser poses against a scan's endpoints,
+// scalar here, in vector lanes in likelihood_field_simd.hpp. All paths do the same operations
+// in the same order (built without contraction into FMAs, see CMakeLists.txt), so they give
+// the same bits.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+
+namespace rangelib {
+
+/// What the inner loop reads: the stored values (squared cell distances, capped) of the grid
+/// with a ring of one cell around it that holds the cap, row-major, `wb` = W + 2 columns and
+/// `hb` = H + 2 rows; and log p by stored value. Coordinates are biased by one cell so that grid
+/// cell (r, c) is ring cell (r + 1, c + 1): every point off the grid is clamped onto the ring,
+/// so no lane needs a mask.
+struct FieldLookup {
+  const std::uint16_t* field;
+  const double* log_p;
+  int wb, hb;
+};
+
+/// Laser poses in the biased grid frame: position (x, y) in cells plus one, heading cosine c
+/// and sine s. Lanes past a block's last pose hold x = y = NaN, which land on the ring.
+struct LaserBlock {
+  static constexpr std::size_t kSize = 64;  // poses per block, a multiple of 8
+  alignas(32) double x[kSize], y[kSize], c[kSize], s[kSize];
+};
+
+/// The ring column (or row) of biased coordinate g: floor(g) in [0, last], the ring for
+/// anything outside (NaN too). As the vector path's truncate-and-clamp: both land every point
+/// off the grid on the ring, whose cells all hold the cap, so both read the same value. The
+/// grid's far edges are off it, as in AMCL (a point there has floor == W).
+inline int ring_cell(double g, int last) { return g >= 0.0 ? (g < last ? int(g) : last) : 0; }
+
+/// Index into FieldLookup::field of biased grid point (gx, gy).
+inline std::size_t field_index(const FieldLookup& f, double gx, double gy) {
+  return std::size_t(ring_cell(gy, f.hb - 1)) * f.wb + ring_cell(gx, f.wb - 1);
+}
+
+/// acc[i] = sum over j < k, in order, of log_p[field[cell of endpoint j of pose i]], for
+/// i < count (a multiple of 8); endpoint j is the pose's position plus the beam offset
+/// (ex[j], ey[j]) (cells, laser frame) rotated by its heading.
+inline void weigh_block_scalar(const FieldLookup& f, const LaserBlock& b, std::size_t count,
+                               const double* ex, const double* ey, std::size_t k, double* acc) {
+  for (std::size_t i = 0; i < count; ++i) {
+    const double x = b.x[i], y = b.y[i], c = b.c[i], s = b.s[i];
+    double sum = 0.0;
+    for (std::size_t j = 0; j < k; ++j) {
+      const double gx = (x + c * ex[j]) - s * ey[j];
+      const double gy = (y + s * ex[j]) + c * ey[j];
+      sum += f.log_p[f.field[field_index(f, gx, gy)]];
+    }
+    acc[i] = sum;
+  }
+}
+
+}  // namespace rangelib

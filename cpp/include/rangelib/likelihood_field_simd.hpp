@@ -1,0 +1,105 @@
+// The likelihood field model's inner loop in vector lanes: eight poses at a time, with AVX2
+// (two vectors of four doubles) or AVX-512 (one of eight). The same operations as
+// weigh_block_scalar, in the same order, so the same bits.
+#pragma once
+
+#include "rangelib/likelihood_field_kernel.hpp"
+
+#include <immintrin.h>
+
+#include <cstddef>
+
+namespace rangelib {
+
+/// Largest ring side (grid side + 2) the vector paths take: rows and columns go through int16.
+constexpr int kMaxSimdSide = 32767;
+
+/// Ring cell indices of eight lanes from their truncated biased columns and rows (as
+/// _mm256_cvttpd_epi32 gives them: exact for the coordinates that matter, >= 0 and below
+/// 2^31; the rest, NaN included, come out negative or large). Columns and rows are packed to
+/// int16 with saturation, clamped onto the ring, interleaved as (col, row) pairs, and
+/// row * wb + col formed in one multiply-add: five instructions for eight lanes, where
+/// clamping in 32 bits and a 32-bit multiply took eleven.
+class RingIndex {
+ public:
+  explicit RingIndex(const FieldLookup& f)
+      : last_(_mm256_setr_epi16(f.wb - 1, f.wb - 1, f.wb - 1, f.wb - 1, f.hb - 1, f.hb - 1,
+                                f.hb - 1, f.hb - 1, f.wb - 1, f.wb - 1, f.wb - 1, f.wb - 1,
+                                f.hb - 1, f.hb - 1, f.hb - 1, f.hb - 1)),
+        pairs_(_mm256_setr_epi8(0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15, 0, 1, 8, 9,
+                                2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15)),
+        weights_(_mm256_set1_epi32(int(unsigned(f.wb) << 16 | 1u))) {}
+
+  /// Lanes 0-3 of `col` and `row` give indices 0-3, lanes 4-7 indices 4-7.
+  __m256i operator()(__m256i col, __m256i row) const {
+    // Per 128-bit half: (col[0..3], row[0..3]) as int16.
+    const __m256i packed = _mm256_packs_epi32(col, row);
+    const __m256i clamped =
+        _mm256_min_epi16(_mm256_max_epi16(packed, _mm256_setzero_si256()), last_);
+    return _mm256_madd_epi16(_mm256_shuffle_epi8(clamped, pairs_), weights_);
+  }
+
+ private:
+  __m256i last_, pairs_, weights_;
+};
+
+/// The field's stored values at eight indices: 32-bit words gathered at 2-byte steps (uint16
+/// has no gather), the high half dropped; one value of padding after the last keeps its word
+/// inside.
+inline __m256i gather_field(const FieldLookup& f, __m256i index) {
+  const __m256i words = _mm256_i32gather_epi32(reinterpret_cast<const int*>(f.field), index, 2);
+  return _mm256_and_si256(words, _mm256_set1_epi32(0xFFFF));
+}
+
+#if defined(__AVX512F__)
+inline void weigh_block_avx512(const FieldLookup& f, const LaserBlock& b, std::size_t count,
+                               const double* ex, const double* ey, std::size_t k, double* acc) {
+  const RingIndex ring(f);
+  for (std::size_t i = 0; i < count; i += 8) {
+    const __m512d x = _mm512_load_pd(b.x + i), y = _mm512_load_pd(b.y + i),
+                  c = _mm512_load_pd(b.c + i), s = _mm512_load_pd(b.s + i);
+    __m512d sum = _mm512_setzero_pd();
+    for (std::size_t j = 0; j < k; ++j) {
+      const __m512d bx = _mm512_set1_pd(ex[j]), by = _mm512_set1_pd(ey[j]);
+      const __m512d gx = _mm512_sub_pd(_mm512_add_pd(x, _mm512_mul_pd(c, bx)), _mm512_mul_pd(s, by));
+      const __m512d gy = _mm512_add_pd(_mm512_add_pd(y, _mm512_mul_pd(s, bx)), _mm512_mul_pd(c, by));
+      const __m256i col = _mm512_cvttpd_epi32(gx), row = _mm512_cvttpd_epi32(gy);
+      const __m256i q = gather_field(f, ring(col, row));
+      sum = _mm512_add_pd(sum, _mm512_i32gather_pd(q, f.log_p, 8));
+    }
+    _mm512_storeu_pd(acc + i, sum);
+  }
+}
+#endif
+
+inline void weigh_block_avx2(const FieldLookup& f, const LaserBlock& b, std::size_t count,
+                             const double* ex, const double* ey, std::size_t k, double* acc) {
+  const RingIndex ring(f);
+  for (std::size_t i = 0; i < count; i += 8) {
+    const __m256d x0 = _mm256_load_pd(b.x + i), y0 = _mm256_load_pd(b.y + i),
+                  c0 = _mm256_load_pd(b.c + i), s0 = _mm256_load_pd(b.s + i);
+    const __m256d x1 = _mm256_load_pd(b.x + i + 4), y1 = _mm256_load_pd(b.y + i + 4),
+                  c1 = _mm256_load_pd(b.c + i + 4), s1 = _mm256_load_pd(b.s + i + 4);
+    __m256d a0 = _mm256_setzero_pd(), a1 = a0;
+    const auto truncated = [](__m256d x, __m256d y, __m256d c, __m256d s, __m256d bx,
+                              __m256d by, __m128i& col, __m128i& row) {
+      const __m256d gx = _mm256_sub_pd(_mm256_add_pd(x, _mm256_mul_pd(c, bx)), _mm256_mul_pd(s, by));
+      const __m256d gy = _mm256_add_pd(_mm256_add_pd(y, _mm256_mul_pd(s, bx)), _mm256_mul_pd(c, by));
+      col = _mm256_cvttpd_epi32(gx);
+      row = _mm256_cvttpd_epi32(gy);
+    };
+    for (std::size_t j = 0; j < k; ++j) {
+      const __m256d bx = _mm256_broadcast_sd(ex + j), by = _mm256_broadcast_sd(ey + j);
+      __m128i col0, row0, col1, row1;
+      truncated(x0, y0, c0, s0, bx, by, col0, row0);
+      truncated(x1, y1, c1, s1, bx, by, col1, row1);
+      const __m256i q = gather_field(f, ring(_mm256_set_m128i(col1, col0), _mm256_set_m128i(row1, row0)));
+      a0 = _mm256_add_pd(a0, _mm256_i32gather_pd(f.log_p, _mm256_castsi256_si128(q), 8));
+      a1 = _mm256_add_pd(a1, _mm256_i32gather_pd(f.log_p, _mm256_extracti128_si256(q, 1), 8));
+    }
+    _mm256_storeu_pd(acc + i, a0);
+    _mm256_storeu_pd(acc + i + 4, a1);
+  }
+}
+
+}  // namespace rangelib

@@ -1,0 +1,213 @@
+#include "rangelib/likelihood_field.hpp"
+
+#include "rangelib/edt.hpp"
+#include "rangelib/likelihood_field_kernel.hpp"
+#include "rangelib/parallel.hpp"
+#include "rangelib/sincos.hpp"
+#if defined(__AVX2__)
+#include "rangelib/likelihood_field_simd.hpp"
+#endif
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace rangelib {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
+
+/// The build's inner loop: the widest vector path it has (grids up to 32765 cells a side: the
+/// vector paths form cell indices from 16-bit rows and columns), else the scalar one.
+void weigh_block(const FieldLookup& f, const LaserBlock& b, std::size_t count, const double* ex,
+                 const double* ey, std::size_t k, double* acc) {
+#if defined(__AVX2__)
+  if (f.wb <= kMaxSimdSide && f.hb <= kMaxSimdSide) {
+#if defined(__AVX512F__)
+    weigh_block_avx512(f, b, count, ex, ey, k, acc);
+#else
+    weigh_block_avx2(f, b, count, ex, ey, k, acc);
+#endif
+    return;
+  }
+#endif
+  weigh_block_scalar(f, b, count, ex, ey, k, acc);
+}
+
+std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+/// The used beams of a scan as endpoint offsets in cells in the laser frame.
+struct ScanEndpoints {
+  std::vector<double> ex, ey;
+  bool finite = true;  // every used beam's angle is finite
+};
+
+ScanEndpoints scan_endpoints(const double* angles, const double* ranges, std::size_t k,
+                             double range_max, double resolution) {
+  ScanEndpoints scan;
+  for (std::size_t j = 0; j < k; ++j) {
+    const double r = ranges[j];
+    if (!(r >= 0.0 && r < range_max)) continue;  // NaN, +-inf, negative, max range
+    scan.finite = scan.finite && std::isfinite(angles[j]);
+    scan.ex.push_back(r * std::cos(angles[j]) / resolution);
+    scan.ey.push_back(r * std::sin(angles[j]) / resolution);
+  }
+  return scan;
+}
+
+}  // namespace
+
+void check_params(const LikelihoodFieldParams& p) {
+  const auto finite_at_least = [](double v, const char* name, bool strict) {
+    if (!std::isfinite(v) || (strict ? !(v > 0.0) : !(v >= 0.0)))
+      throw std::invalid_argument(std::string(name) + (strict ? " must be positive" :
+                                  " must be non-negative") + " and finite, got " + num(v));
+  };
+  finite_at_least(p.sigma_hit, "sigma_hit", true);
+  finite_at_least(p.z_hit, "z_hit", false);
+  finite_at_least(p.z_rand, "z_rand", false);
+  finite_at_least(p.range_max, "range_max", true);
+  finite_at_least(p.squash, "squash", true);
+  if (p.z_hit == 0.0 && p.z_rand == 0.0)
+    throw std::invalid_argument("z_hit and z_rand must not both be 0 (every likelihood would be 0)");
+  if (!std::isfinite(p.laser_pose.x) || !std::isfinite(p.laser_pose.y) ||
+      !std::isfinite(p.laser_pose.theta))
+    throw std::invalid_argument("laser_pose must be finite, got (" + num(p.laser_pose.x) + ", " +
+                                num(p.laser_pose.y) + ", " + num(p.laser_pose.theta) + ")");
+}
+
+LikelihoodField::LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, double max_dist,
+                                 const std::vector<std::uint8_t>& unknown)
+    : grid_(std::move(grid)), max_dist_(max_dist), unknown_is_far_(!unknown.empty()) {
+  if (!grid_) throw std::invalid_argument("grid must not be None");
+  const double res = grid_->resolution();
+  if (!(max_dist > 0.0) || !std::isfinite(max_dist))
+    throw std::invalid_argument("max_dist must be positive and finite, got " + num(max_dist));
+  const double cells = max_dist / res;
+  if (!(cells <= kMaxCells))
+    throw std::invalid_argument("max_dist must be at most " + std::to_string(kMaxCells) +
+                                " cells (" + num(kMaxCells * res) + " m at resolution " +
+                                num(res) + "), got " + num(max_dist));
+  const std::size_t h = grid_->height(), w = grid_->width(), n = h * w;
+  if ((h + 2) * (w + 2) + 1 > std::size_t(std::numeric_limits<std::int32_t>::max()))
+    throw std::invalid_argument("grid too large for the likelihood field (over 2^31 cells)");
+  if (unknown_is_far_ && unknown.size() != n)
+    throw std::invalid_argument("unknown must have the grid's " + std::to_string(n) +
+                                " cells, got " + std::to_string(unknown.size()));
+  // The first squared distance beyond max_dist: distances are sqrt of integers.
+  cap_ = std::uint16_t(std::floor(cells * cells) + 1.0);
+  const std::vector<float> dist = distance_transform(*grid_);
+  field_.assign((h + 2) * (w + 2) + 1, cap_);  // the ring holds the cap
+  field_.back() = 0;
+  const std::vector<std::uint8_t>& occupied = grid_->cells();
+  for (std::size_t i = 0; i < n; ++i) {
+    // The EDT's float is the square root of an integer; squared and rounded it is that integer
+    // again (exact below 2^22, and anything past kMaxCells + 1 cells is capped anyway).
+    const double d = dist[i];
+    double q = cap_;
+    if (d <= kMaxCells + 1.0) q = std::min(std::round(d * d), q);  // +inf (no obstacle) fails
+    if (unknown_is_far_ && unknown[i] && !occupied[i]) q = cap_;
+    field_[(i / w + 1) * (w + 2) + i % w + 1] = std::uint16_t(q);
+  }
+}
+
+std::size_t LikelihoodField::index_of(double x, double y) const {
+  const Eigen::Vector2d p = grid_->world_to_grid({x, y});
+  return field_index(lookup(nullptr), p.x() + 1.0, p.y() + 1.0);
+}
+
+FieldLookup LikelihoodField::lookup(const double* log_p) const {
+  return {field_.data(), log_p, grid_->width() + 2, grid_->height() + 2};
+}
+
+std::vector<double> LikelihoodField::log_likelihoods(const LikelihoodFieldParams& p) const {
+  check_params(p);
+  const double res = grid_->resolution();
+  const double norm = p.z_hit / (std::sqrt(2.0 * kPi) * p.sigma_hit);
+  const double inv_two_var = 1.0 / (2.0 * p.sigma_hit * p.sigma_hit);
+  const double rand = p.z_rand / p.range_max;
+  std::vector<double> table(std::size_t(cap_) + 1);
+  for (std::size_t q = 0; q < table.size(); ++q) {
+    const double d = q == cap_ ? max_dist_ : std::min(std::sqrt(double(q)) * res, max_dist_);
+    table[q] = std::log(norm * std::exp(-d * d * inv_two_var) + rand);
+  }
+  return table;
+}
+
+void LikelihoodField::distance(const double* xy, std::size_t m, double* out) const {
+  const double res = grid_->resolution();
+  for (std::size_t i = 0; i < m; ++i) {
+    const double x = xy[2 * i], y = xy[2 * i + 1];
+    if (!std::isfinite(x) || !std::isfinite(y)) {
+      out[i] = kNaN;
+      continue;
+    }
+    const std::uint16_t q = field_[index_of(x, y)];
+    out[i] = q == cap_ ? max_dist_ : std::min(std::sqrt(double(q)) * res, max_dist_);
+  }
+}
+
+void LikelihoodField::eval_sensor_model(const double* poses, std::size_t n, const double* angles,
+                                        const double* ranges, std::size_t k,
+                                        const LikelihoodFieldParams& params, double* out,
+                                        int threads) const {
+  const std::vector<double> table = log_likelihoods(params);  // checks the parameters
+  const OccupancyGrid& g = *grid_;
+  const ScanEndpoints scan = scan_endpoints(angles, ranges, k, params.range_max, g.resolution());
+  if (!scan.finite) {
+    for (std::size_t i = 0; i < n; ++i) out[i] = kNaN;
+    return;
+  }
+  const FieldLookup f = lookup(table.data());
+  const Pose2 o = params.laser_pose;
+  // The laser's grid heading is the pose's heading turned by beta: one sine and cosine a pose.
+  const double beta = g.world_to_grid_angle(o.theta);
+  const double cb = std::cos(beta), sb = std::sin(beta);
+  const double* ex = scan.ex.data();
+  const double* ey = scan.ey.data();
+  const std::size_t beams = scan.ex.size();
+  parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
+    LaserBlock block;
+    alignas(32) double acc[LaserBlock::kSize], heading[LaserBlock::kSize];
+    bool valid[LaserBlock::kSize];
+    for (std::size_t b0 = b; b0 < e; b0 += LaserBlock::kSize) {
+      const std::size_t count = std::min(LaserBlock::kSize, e - b0);
+      for (std::size_t i = 0; i < count; ++i) {
+        const double* p = poses + 3 * (b0 + i);
+        valid[i] = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+        heading[i] = valid[i] ? p[2] : 0.0;
+      }
+      sincos_many(heading, count, block.c, block.s);
+      for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {
+        if (i >= count || !valid[i]) {
+          block.x[i] = block.y[i] = kNaN;
+          block.c[i] = block.s[i] = 0.0;
+          continue;
+        }
+        const double* p = poses + 3 * (b0 + i);
+        const double c = block.c[i], s = block.s[i];
+        const Eigen::Vector2d l = g.world_to_grid({p[0] + (c * o.x - s * o.y),
+                                                   p[1] + (s * o.x + c * o.y)});
+        block.x[i] = l.x() + 1.0;  // biased onto the ring's frame
+        block.y[i] = l.y() + 1.0;
+        block.c[i] = c * cb - s * sb;
+        block.s[i] = s * cb + c * sb;
+      }
+      weigh_block(f, block, (count + 7) / 8 * 8, ex, ey, beams, acc);
+      for (std::size_t i = 0; i < count; ++i) {
+        const double ll = params.squash * acc[i];
+        out[b0 + i] = !valid[i] ? kNaN : params.log ? ll : std::exp(ll);
+      }
+    }
+  });
+}
+
+}  // namespace rangelib
