@@ -8,9 +8,11 @@
 #include "rangelib/likelihood_field_simd.hpp"
 #endif
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -84,9 +86,16 @@ void check_params(const LikelihoodFieldParams& p) {
                                 num(p.laser_pose.y) + ", " + num(p.laser_pose.theta) + ")");
 }
 
+struct LikelihoodField::TableCache {
+  std::mutex mutex;
+  double key[4] = {kNaN, kNaN, kNaN, kNaN};  // sigma_hit, z_hit, z_rand, range_max
+  std::shared_ptr<const std::vector<double>> table;
+};
+
 LikelihoodField::LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, double max_dist,
                                  const std::vector<std::uint8_t>& unknown)
-    : grid_(std::move(grid)), max_dist_(max_dist), unknown_is_far_(!unknown.empty()) {
+    : grid_(std::move(grid)), max_dist_(max_dist), unknown_is_far_(!unknown.empty()),
+      cache_(std::make_shared<TableCache>()) {
   if (!grid_) throw std::invalid_argument("grid must not be None");
   const double res = grid_->resolution();
   if (!(max_dist > 0.0) || !std::isfinite(max_dist))
@@ -142,6 +151,22 @@ std::vector<double> LikelihoodField::log_likelihoods(const LikelihoodFieldParams
   return table;
 }
 
+std::shared_ptr<const std::vector<double>> LikelihoodField::table_for(
+    const LikelihoodFieldParams& p) const {
+  const double key[4] = {p.sigma_hit, p.z_hit, p.z_rand, p.range_max};
+  const auto same = [&] { return std::equal(key, key + 4, cache_->key); };
+  {
+    std::lock_guard<std::mutex> lock(cache_->mutex);
+    if (cache_->table && same()) return cache_->table;
+  }
+  // Built unlocked (20 us at 1600 entries): other callers need not wait for it.
+  auto table = std::make_shared<const std::vector<double>>(log_likelihoods(p));
+  std::lock_guard<std::mutex> lock(cache_->mutex);
+  std::copy(key, key + 4, cache_->key);
+  cache_->table = table;
+  return table;
+}
+
 void LikelihoodField::distance(const double* xy, std::size_t m, double* out) const {
   const double res = grid_->resolution();
   for (std::size_t i = 0; i < m; ++i) {
@@ -159,49 +184,51 @@ void LikelihoodField::eval_sensor_model(const double* poses, std::size_t n, cons
                                         const double* ranges, std::size_t k,
                                         const LikelihoodFieldParams& params, double* out,
                                         int threads) const {
-  const std::vector<double> table = log_likelihoods(params);  // checks the parameters
+  check_params(params);
+  const std::shared_ptr<const std::vector<double>> table = table_for(params);
   const OccupancyGrid& g = *grid_;
   const ScanEndpoints scan = scan_endpoints(angles, ranges, k, params.range_max, g.resolution());
   if (!scan.finite) {
     for (std::size_t i = 0; i < n; ++i) out[i] = kNaN;
     return;
   }
-  const FieldLookup f = lookup(table.data());
+  const FieldLookup f = lookup(table->data());
   const Pose2 o = params.laser_pose;
   // The laser's grid heading is the pose's heading turned by beta: one sine and cosine a pose.
   const double beta = g.world_to_grid_angle(o.theta);
   const double cb = std::cos(beta), sb = std::sin(beta);
+  // world_to_grid is affine: its coefficients, taken from it once, let a block's poses go
+  // through it in vector lanes (called per pose, it cost a fifth of the call: Eigen packs its
+  // result's two halves through memory, a store-forwarding stall each time).
+  const Eigen::Vector2d t = g.world_to_grid({0.0, 0.0});
+  const Eigen::Vector2d ax = g.world_to_grid({1.0, 0.0}) - t, ay = g.world_to_grid({0.0, 1.0}) - t;
   const double* ex = scan.ex.data();
   const double* ey = scan.ey.data();
   const std::size_t beams = scan.ex.size();
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     LaserBlock block;
-    alignas(32) double acc[LaserBlock::kSize], heading[LaserBlock::kSize];
+    alignas(64) double acc[LaserBlock::kSize], x[LaserBlock::kSize], y[LaserBlock::kSize],
+        heading[LaserBlock::kSize];
     bool valid[LaserBlock::kSize];
     for (std::size_t b0 = b; b0 < e; b0 += LaserBlock::kSize) {
       const std::size_t count = std::min(LaserBlock::kSize, e - b0);
-      for (std::size_t i = 0; i < count; ++i) {
-        const double* p = poses + 3 * (b0 + i);
-        valid[i] = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+      for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {
+        const double* p = poses + 3 * (b0 + std::min(i, count - 1));
+        valid[i] = i < count && std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+        x[i] = valid[i] ? p[0] : kNaN;  // a NaN position lands on the ring
+        y[i] = valid[i] ? p[1] : kNaN;
         heading[i] = valid[i] ? p[2] : 0.0;
       }
-      sincos_many(heading, count, block.c, block.s);
-      for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {
-        if (i >= count || !valid[i]) {
-          block.x[i] = block.y[i] = kNaN;
-          block.c[i] = block.s[i] = 0.0;
-          continue;
-        }
-        const double* p = poses + 3 * (b0 + i);
+      sincos_many(heading, LaserBlock::kSize, block.c, block.s);
+      for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {  // no branches: it vectorizes
         const double c = block.c[i], s = block.s[i];
-        const Eigen::Vector2d l = g.world_to_grid({p[0] + (c * o.x - s * o.y),
-                                                   p[1] + (s * o.x + c * o.y)});
-        block.x[i] = l.x() + 1.0;  // biased onto the ring's frame
-        block.y[i] = l.y() + 1.0;
+        const double lx = x[i] + (c * o.x - s * o.y), ly = y[i] + (s * o.x + c * o.y);
+        block.x[i] = (t.x() + (ax.x() * lx + ay.x() * ly)) + 1.0;  // biased onto the ring
+        block.y[i] = (t.y() + (ax.y() * lx + ay.y() * ly)) + 1.0;
         block.c[i] = c * cb - s * sb;
         block.s[i] = s * cb + c * sb;
       }
-      weigh_block(f, block, (count + 7) / 8 * 8, ex, ey, beams, acc);
+      weigh_block(f, block, (count + 15) / 16 * 16, ex, ey, beams, acc);
       for (std::size_t i = 0; i < count; ++i) {
         const double ll = params.squash * acc[i];
         out[b0 + i] = !valid[i] ? kNaN : params.log ? ll : std::exp(ll);

@@ -87,7 +87,9 @@ class LikelihoodField {
   std::vector<double> log_likelihoods(const LikelihoodFieldParams& params) const;
 
  private:
+  struct TableCache;  // the last parameters' table: a filter weighs every scan with the same
   FieldLookup lookup(const double* log_p) const;
+  std::shared_ptr<const std::vector<double>> table_for(const LikelihoodFieldParams& p) const;
 
   std::shared_ptr<const OccupancyGrid> grid_;
   double max_dist_;
@@ -96,6 +98,7 @@ class LikelihoodField {
   // (H + 2) x (W + 2) values, row-major: the grid inside a ring of cap() (see FieldLookup),
   // then one of padding so that a 32-bit gather of the last value stays inside.
   std::vector<std::uint16_t, HugePageAllocator<std::uint16_t>> field_;
+  std::shared_ptr<TableCache> cache_;
 };
 
 }  // namespace rangelib

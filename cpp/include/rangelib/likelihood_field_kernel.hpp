@@ -26,7 +26,7 @@ struct FieldLookup {
 /// Laser poses in the biased grid frame: position (x, y) in cells plus one, heading cosine c
 /// and sine s. Lanes past a block's last pose hold x = y = NaN, which land on the ring.
 struct LaserBlock {
-  static constexpr std::size_t kSize = 64;  // poses per block, a multiple of 8
+  static constexpr std::size_t kSize = 64;  // poses per block, a multiple of 16
   alignas(32) double x[kSize], y[kSize], c[kSize], s[kSize];
 };
 
@@ -42,7 +42,7 @@ inline std::size_t field_index(const FieldLookup& f, double gx, double gy) {
 }
 
 /// acc[i] = sum over j < k, in order, of log_p[field[cell of endpoint j of pose i]], for
-/// i < count (a multiple of 8); endpoint j is the pose's position plus the beam offset
+/// i < count (a multiple of 16); endpoint j is the pose's position plus the beam offset
 /// (ex[j], ey[j]) (cells, laser frame) rotated by its heading.
 inline void weigh_block_scalar(const FieldLookup& f, const LaserBlock& b, std::size_t count,
                                const double* ex, const double* ey, std::size_t k, double* acc) {
