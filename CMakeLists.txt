@@ -28,7 +28,8 @@ add_library(rangelib STATIC
 )
 # Its loop of std::floor vectorizes only without -ftrapping-math (see the file).
 set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
-# No FMA contraction: its AVX2 and scalar paths must give the same bits in every build.
+# No FMA contraction: its vector and scalar paths must give the same bits in every build (the
+# FMAs it needs it asks for).
 set_source_files_properties(cpp/src/likelihood_field.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(rangelib PUBLIC cpp/include)
 target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)

@@ -151,6 +151,7 @@ def test_weights_match_the_numpy_reference(small, with_unknown, log):
     rng = np.random.default_rng(2)
     poses = random_poses(rng, 301, occ, res, origin)
     poses[:3] = [np.nan, 1.0, 0.0], [1.0, np.inf, 0.0], [1.0, 2.0, np.nan]
+    poses[3:7, 2] += [2e6, -3e4, 99999.0, -1e5]  # headings far from 0 (both sine-cosine paths)
     angles, ranges = random_scan(rng, 37, 3.0)
     kw = dict(PARAMS, range_max=3.0, laser_pose=(0.2, -0.05, 0.1), squash=0.5, log=log)
     got = lf.eval_sensor_model(poses, angles, ranges, **kw)

@@ -4,7 +4,7 @@
 #include "rangelib/likelihood_field_kernel.hpp"
 #include "rangelib/parallel.hpp"
 #include "rangelib/sincos.hpp"
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
 #include "rangelib/likelihood_field_simd.hpp"
 #endif
 
@@ -27,7 +27,7 @@ constexpr double kPi = 3.14159265358979323846;
 /// vector paths form cell indices from 16-bit rows and columns), else the scalar one.
 void weigh_block(const FieldLookup& f, const LaserBlock& b, std::size_t count, const double* ex,
                  const double* ey, std::size_t k, double* acc) {
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   if (f.wb <= kMaxSimdSide && f.hb <= kMaxSimdSide) {
 #if defined(__AVX512F__)
     weigh_block_avx512(f, b, count, ex, ey, k, acc);

@@ -38,10 +38,13 @@ void check_params(const LikelihoodFieldParams& p);
 /// 5 cm grid). So max_dist is at most kMaxCells cells.
 ///
 /// Endpoints as AMCL treats them: the cell that holds the endpoint is looked up (its centre's
-/// distance); an endpoint off the map is at max_dist (the grid's far edges are off it, as in
-/// AMCL); an unknown cell is like any other cell
-/// (its distance to the nearest occupied cell), unless an unknown mask was given, which puts
-/// the mask's unoccupied cells at max_dist.
+/// distance); an endpoint off the map is at max_dist (the grid's far edges count as off it, as
+/// in AMCL); an unknown cell is like any other cell (its distance to the nearest occupied
+/// cell), unless an unknown mask was given, which puts the mask's unoccupied cells at max_dist.
+///
+/// The likelihood of a scan is the book's product over beams, not AMCL's (and Beluga's) sum of
+/// p^3 per beam: that sum is a heuristic that is not a likelihood and flattens as beams are
+/// added; the product is one, and `squash` tempers it for beams that are not independent.
 class LikelihoodField {
  public:
   /// Longest max_dist in cells: its squared distances, plus one, must fit in uint16.

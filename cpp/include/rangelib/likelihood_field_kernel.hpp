@@ -1,7 +1,8 @@
 // The likelihood field model's inner loop: a block of laser poses against a scan's endpoints,
 // scalar here, in vector lanes in likelihood_field_simd.hpp. All paths do the same operations
-// in the same order (built without contraction into FMAs, see CMakeLists.txt), so they give
-// the same bits.
+// in the same order, the endpoints' four fused multiply-adds included (std::fma here: an
+// instruction where the build has FMA, a library call in the portable build), so they give the
+// same bits.
 #pragma once
 
 #include <algorithm>
@@ -43,15 +44,16 @@ inline std::size_t field_index(const FieldLookup& f, double gx, double gy) {
 
 /// acc[i] = sum over j < k, in order, of log_p[field[cell of endpoint j of pose i]], for
 /// i < count (a multiple of 16); endpoint j is the pose's position plus the beam offset
-/// (ex[j], ey[j]) (cells, laser frame) rotated by its heading.
+/// (ex[j], ey[j]) (cells, laser frame) rotated by its heading, x + c ex - s ey and
+/// y + s ex + c ey, each as two fused multiply-adds.
 inline void weigh_block_scalar(const FieldLookup& f, const LaserBlock& b, std::size_t count,
                                const double* ex, const double* ey, std::size_t k, double* acc) {
   for (std::size_t i = 0; i < count; ++i) {
     const double x = b.x[i], y = b.y[i], c = b.c[i], s = b.s[i];
     double sum = 0.0;
     for (std::size_t j = 0; j < k; ++j) {
-      const double gx = (x + c * ex[j]) - s * ey[j];
-      const double gy = (y + s * ex[j]) + c * ey[j];
+      const double gx = std::fma(-s, ey[j], std::fma(c, ex[j], x));
+      const double gy = std::fma(c, ey[j], std::fma(s, ex[j], y));
       sum += f.log_p[f.field[field_index(f, gx, gy)]];
     }
     acc[i] = sum;

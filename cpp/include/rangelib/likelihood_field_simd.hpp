@@ -1,6 +1,6 @@
-// The likelihood field model's inner loop in vector lanes: eight poses at a time with AVX2 (two
-// vectors of four doubles), sixteen with AVX-512 (two of eight). The same operations as
-// weigh_block_scalar, in the same order, so the same bits.
+// The likelihood field model's inner loop in vector lanes (builds with AVX2 and FMA): eight
+// poses at a time with AVX2 (two vectors of four doubles), sixteen with AVX-512 (two of eight).
+// The same operations as weigh_block_scalar, in the same order, so the same bits.
 #pragma once
 
 #include "rangelib/likelihood_field_kernel.hpp"
@@ -69,10 +69,8 @@ inline void weigh_block_avx512(const FieldLookup& f, const LaserBlock& b, std::s
     for (std::size_t j = 0; j < k; ++j) {
       const __m512d bx = _mm512_set1_pd(ex[j]), by = _mm512_set1_pd(ey[j]);
       for (int g = 0; g < 2; ++g) {
-        const __m512d gx =
-            _mm512_sub_pd(_mm512_add_pd(x[g], _mm512_mul_pd(c[g], bx)), _mm512_mul_pd(s[g], by));
-        const __m512d gy =
-            _mm512_add_pd(_mm512_add_pd(y[g], _mm512_mul_pd(s[g], bx)), _mm512_mul_pd(c[g], by));
+        const __m512d gx = _mm512_fnmadd_pd(s[g], by, _mm512_fmadd_pd(c[g], bx, x[g]));
+        const __m512d gy = _mm512_fmadd_pd(c[g], by, _mm512_fmadd_pd(s[g], bx, y[g]));
         const __m256i q =
             gather_field(f, ring(_mm512_cvttpd_epi32(gx), _mm512_cvttpd_epi32(gy)));
         sum[g] = _mm512_add_pd(sum[g], _mm512_i32gather_pd(q, f.log_p, 8));
@@ -94,8 +92,8 @@ inline void weigh_block_avx2(const FieldLookup& f, const LaserBlock& b, std::siz
     __m256d a0 = _mm256_setzero_pd(), a1 = a0;
     const auto truncated = [](__m256d x, __m256d y, __m256d c, __m256d s, __m256d bx,
                               __m256d by, __m128i& col, __m128i& row) {
-      const __m256d gx = _mm256_sub_pd(_mm256_add_pd(x, _mm256_mul_pd(c, bx)), _mm256_mul_pd(s, by));
-      const __m256d gy = _mm256_add_pd(_mm256_add_pd(y, _mm256_mul_pd(s, bx)), _mm256_mul_pd(c, by));
+      const __m256d gx = _mm256_fnmadd_pd(s, by, _mm256_fmadd_pd(c, bx, x));
+      const __m256d gy = _mm256_fmadd_pd(c, by, _mm256_fmadd_pd(s, bx, y));
       col = _mm256_cvttpd_epi32(gx);
       row = _mm256_cvttpd_epi32(gy);
     };
