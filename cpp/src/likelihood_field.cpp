@@ -79,7 +79,8 @@ void check_params(const LikelihoodFieldParams& p) {
   finite_at_least(p.range_max, "range_max", true);
   finite_at_least(p.squash, "squash", true);
   if (p.z_hit == 0.0 && p.z_rand == 0.0)
-    throw std::invalid_argument("z_hit and z_rand must not both be 0 (every likelihood would be 0)");
+    throw std::invalid_argument(
+        "z_hit and z_rand must not both be 0 (every likelihood would be 0)");
   if (!std::isfinite(p.laser_pose.x) || !std::isfinite(p.laser_pose.y) ||
       !std::isfinite(p.laser_pose.theta))
     throw std::invalid_argument("laser_pose must be finite, got (" + num(p.laser_pose.x) + ", " +

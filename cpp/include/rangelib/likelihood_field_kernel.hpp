@@ -28,7 +28,7 @@ struct FieldLookup {
 /// and sine s. Lanes past a block's last pose hold x = y = NaN, which land on the ring.
 struct LaserBlock {
   static constexpr std::size_t kSize = 64;  // poses per block, a multiple of 16
-  alignas(32) double x[kSize], y[kSize], c[kSize], s[kSize];
+  alignas(64) double x[kSize], y[kSize], c[kSize], s[kSize];  // aligned for 512-bit loads
 };
 
 /// The ring column (or row) of biased coordinate g: floor(g) in [0, last], the ring for

@@ -51,6 +51,13 @@ inline __m256i gather_field(const FieldLookup& f, __m256i index) {
   return _mm256_and_si256(words, _mm256_set1_epi32(0xFFFF));
 }
 
+/// log_p[q] for four indices: the masked gather with every lane on, since GCC 12 warns about
+/// the plain one's undefined source operand.
+inline __m256d gather_log_p(const double* log_p, __m128i q) {
+  const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), log_p, q, all, 8);
+}
+
 #if defined(__AVX512F__)
 /// Two vectors of eight poses per pass: their gathers, the bottleneck, overlap (6% faster
 /// than one vector).
@@ -71,9 +78,13 @@ inline void weigh_block_avx512(const FieldLookup& f, const LaserBlock& b, std::s
       for (int g = 0; g < 2; ++g) {
         const __m512d gx = _mm512_fnmadd_pd(s[g], by, _mm512_fmadd_pd(c[g], bx, x[g]));
         const __m512d gy = _mm512_fmadd_pd(c[g], by, _mm512_fmadd_pd(s[g], bx, y[g]));
-        const __m256i q =
-            gather_field(f, ring(_mm512_cvttpd_epi32(gx), _mm512_cvttpd_epi32(gy)));
-        sum[g] = _mm512_add_pd(sum[g], _mm512_i32gather_pd(q, f.log_p, 8));
+        // The masked forms of the conversion and the gather (all lanes kept): GCC 12 warns
+        // about the plain ones' undefined source operand.
+        const __m256i col = _mm512_maskz_cvttpd_epi32(0xFF, gx);
+        const __m256i row = _mm512_maskz_cvttpd_epi32(0xFF, gy);
+        const __m256i q = gather_field(f, ring(col, row));
+        const __m512d log_p = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), 0xFF, q, f.log_p, 8);
+        sum[g] = _mm512_add_pd(sum[g], log_p);
       }
     }
     for (int g = 0; g < 2; ++g) _mm512_storeu_pd(acc + i + 8 * g, sum[g]);
@@ -102,9 +113,10 @@ inline void weigh_block_avx2(const FieldLookup& f, const LaserBlock& b, std::siz
       __m128i col0, row0, col1, row1;
       truncated(x0, y0, c0, s0, bx, by, col0, row0);
       truncated(x1, y1, c1, s1, bx, by, col1, row1);
-      const __m256i q = gather_field(f, ring(_mm256_set_m128i(col1, col0), _mm256_set_m128i(row1, row0)));
-      a0 = _mm256_add_pd(a0, _mm256_i32gather_pd(f.log_p, _mm256_castsi256_si128(q), 8));
-      a1 = _mm256_add_pd(a1, _mm256_i32gather_pd(f.log_p, _mm256_extracti128_si256(q, 1), 8));
+      const __m256i q =
+          gather_field(f, ring(_mm256_set_m128i(col1, col0), _mm256_set_m128i(row1, row0)));
+      a0 = _mm256_add_pd(a0, gather_log_p(f.log_p, _mm256_castsi256_si128(q)));
+      a1 = _mm256_add_pd(a1, gather_log_p(f.log_p, _mm256_extracti128_si256(q, 1)));
     }
     _mm256_storeu_pd(acc + i, a0);
     _mm256_storeu_pd(acc + i + 4, a1);
