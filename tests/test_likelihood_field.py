@@ -289,3 +289,15 @@ def test_bad_unknown_mask_and_points(small):
     for pts in (np.zeros(2), np.zeros((3, 3))):
         with pytest.raises(ValueError, match="points"):
             lf.distance(pts)
+
+
+def test_benchmark_script_runs(capsys):
+    from rangelib import bench_likelihood_field
+
+    test_map = DATA / "mit-stata" / "test_map.yaml"
+    if not test_map.is_file():
+        pytest.skip(f"no shared data at {test_map}")
+    assert bench_likelihood_field.main(["--map", str(test_map), "--particles", "50", "--beams", "8", "--runs", "1",
+                                        "--pose", "1.0", "1.0", "0.0", "--max-range", "3.0"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| tracking") or line.startswith("| spread")]
+    assert len(rows) == 8 and all(float(row.split("|")[5]) > 0 for row in rows)
