@@ -11,7 +11,7 @@ uniform headings -- it times, in round-robin so that drift hits all alike:
 - ``rangelib.GiantLUT(grid, max_range, theta_bins).eval_sensor_model`` with a
   ``rangelib.SensorTable`` made once (a random 201 x 201 table, as ``rangelib.bench``);
 
-at each thread count, and prints medians (ms, ns per beam, Mbeams/s) and the ratios. With
+at each thread count, both filling one preallocated ``out``, and prints medians (ms, ns per beam, Mbeams/s) and the ratios. With
 ``--beluga DEST/lf_bench`` (built by ``../shared/tools/beluga/build.sh DEST``) it also times
 Beluga's ``LikelihoodFieldModel`` on one thread on the same grid (occupied / free / unknown),
 poses (in the grid frame) and scan endpoints, in the same run.
@@ -69,16 +69,18 @@ def beluga_seconds(bench: str, map_, poses: np.ndarray, angles: np.ndarray, scan
     return float(out[0])
 
 
-def round_robin(calls: dict[str, Callable[[], object]], runs: int) -> dict[str, float]:
-    """Median wall seconds of each call, timed in turn `runs` times after one warm-up each."""
+def round_robin(calls: dict[str, Callable[[], object]], runs: int, cpu: set[str] = set()) -> dict[str, float]:
+    """Median seconds of each call, timed in turn `runs` times after one warm-up each: by wall
+    clock, or for the names in `cpu` by this thread's CPU time."""
     for call in calls.values():
         call()
     times: dict[str, list[float]] = {name: [] for name in calls}
     for _ in range(runs):
         for name, call in calls.items():
-            start = time.perf_counter()
+            clock = time.thread_time if name in cpu else time.perf_counter
+            start = clock()
             call()
-            times[name].append(time.perf_counter() - start)
+            times[name].append(clock() - start)
     return {name: float(np.median(t)) for name, t in times.items()}
 
 
@@ -95,6 +97,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--clouds", nargs="+", default=["tracking", "spread"], choices=["tracking", "spread"])
     parser.add_argument("--runs", type=int, default=9, help="timed runs; medians shown (9)")
     parser.add_argument("--beluga", default=None, help="path of Beluga's lf_bench harness (optional)")
+    parser.add_argument("--cpu-clock", action="store_true",
+                        help="time 1-thread runs by this thread's CPU time (for a shared machine; Beluga's stay wall)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
@@ -117,19 +121,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     mpc = args.max_range / 200
     n, k = args.particles, args.beams
     print(f"map {args.map} {grid.shape}, N = {n}, K = {k}, median of {args.runs}; LikelihoodField built in "
-          f"{lf_build:.3f} s ({lf.memory_bytes / 2**20:.1f} MiB), GiantLUT({args.theta_bins} bins) in {glt_build:.2f} s")
-    print(f"| cloud | kernel | threads | ms | ns/beam | Mbeams/s | LF speed-up |")
-    print(f"|---|---|---|---|---|---|---|")
+          f"{lf_build:.3f} s ({lf.memory_bytes / 2**20:.1f} MiB), GiantLUT({args.theta_bins} bins) in {glt_build:.2f} s"
+          + ("; LF and GLT 1-thread rows by CPU time" if args.cpu_clock else ""))
+    print("| cloud | kernel | threads | ms | ns/beam | Mbeams/s | LF speed-up |")
+    print("|---|---|---|---|---|---|---|")
     for cloud, poses in clouds(map_, pose, n, rng).items():
         if cloud not in args.clouds:
             continue
         calls: dict[str, Callable[[], object]] = {}
+        out = np.empty(n)  # both fill one array, as a filter would: the allocator is not timed
         for t in args.threads:
             calls[f"LF {t}"] = lambda t=t: lf.eval_sensor_model(
-                poses, angles, scan, **LF_PARAMS, range_max=args.max_range + 1.0, threads=t)
+                poses, angles, scan, **LF_PARAMS, range_max=args.max_range + 1.0, threads=t, out=out)
             calls[f"GLT {t}"] = lambda t=t: glt.eval_sensor_model(
-                poses, angles, scan, table, metres_per_cell=mpc, log=True, threads=t)
-        seconds = round_robin(calls, args.runs)
+                poses, angles, scan, table, metres_per_cell=mpc, log=True, threads=t, out=out)
+        one_thread = {name for name in calls if name.endswith(" 1")} if args.cpu_clock else set()
+        seconds = round_robin(calls, args.runs, one_thread)
         if args.beluga:
             seconds["Beluga 1"] = beluga_seconds(args.beluga, map_, poses, angles, scan, args.runs)
         for name, s in seconds.items():
