@@ -40,6 +40,11 @@ DoubleArray poses_array(const py::handle& obj, const char* name = "poses");
 DoubleArray vector_array(const py::handle& obj, const char* name);
 /// A sensor-model table as a square, non-empty float64 array (its values are checked in C++).
 DoubleArray table_array(const py::handle& obj);
+/// An (M, 2) array of points (x, y).
+DoubleArray points_array(const py::handle& obj, const char* name = "points");
+/// `out` for n per-pose weights: a new float64 array when None, else `out` itself once checked
+/// (a float64 numpy array; its shape and layout are checked by with_output).
+py::object weights_output(const py::object& out, py::ssize_t n);
 /// The cells of a 2D array as bytes, row-major: 1 where nonzero.
 std::vector<std::uint8_t> nonzero_bytes(const py::array& a);
 

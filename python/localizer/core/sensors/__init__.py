@@ -21,6 +21,7 @@ import numpy as np
 
 from localizer.core.params import Params
 from localizer.core.sensors.beam import BeamModel, BeamParams
+from localizer.core.sensors.likelihood_field import LikelihoodFieldModel, LikelihoodFieldParams
 
 
 class SensorModel(Protocol):
@@ -43,4 +44,5 @@ class SensorModelEntry:
 
 SENSOR_MODELS: dict[str, SensorModelEntry] = {
     "beam": SensorModelEntry(BeamParams, BeamModel),
+    "likelihood_field": SensorModelEntry(LikelihoodFieldParams, LikelihoodFieldModel),
 }

@@ -1,0 +1,15 @@
+"""The likelihood field benchmark runs and reports a row per cloud, kernel and thread count."""
+
+from __future__ import annotations
+
+from localizer.experiments import likelihood_field_bench
+from shared_data import DATA
+
+
+def test_benchmark_script_runs(capsys):
+    test_map = DATA / "mit-stata" / "test_map.yaml"
+    argv = ["--map", str(test_map), "--particles", "50", "--beams", "8", "--runs", "1",
+            "--pose", "1.0", "1.0", "0.0", "--max-range", "3.0"]  # fmt: skip
+    assert likelihood_field_bench.main(argv) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith(("| tracking", "| spread"))]
+    assert len(rows) == 8 and all(float(row.split("|")[5]) > 0 for row in rows)
