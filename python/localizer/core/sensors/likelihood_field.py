@@ -4,9 +4,15 @@ Each beam's endpoint, seen from the particle, is scored by its distance ``d`` to
 occupied cell: ``p = z_hit N(d; 0, sigma_hit) + z_rand / range_max``, ``d`` capped at
 ``max_dist``; readings at or beyond the range cap are skipped. No ray is cast: rangelib's
 :class:`rangelib.LikelihoodField` stores the exact (Euclidean) distance field and evaluates the
-scan in one fused, threaded pass. As in AMCL, an endpoint off the map is ``max_dist`` from
-everything, and an endpoint in an unknown cell is scored by its distance like any other
-(``unknown_is_far`` scores it as ``max_dist`` instead). The weight is the book's product over
+scan in one fused, threaded pass. The obstacles are those rays stop at (``Map.grid``: occupied
+cells, and unknown ones when the map's unknown cells block, its default), so that the field
+and the beam model see one world; and the distance is to their contour, the obstacle cells
+that touch a cell rays cross (or the world outside the grid), not to any obstacle cell: an
+endpoint deep inside a solid region (a block of unknown space, a filled obstacle) is as far
+from a surface as it is deep, where a field of every obstacle cell would score it a perfect
+hit. As in AMCL, an endpoint off the map is ``max_dist`` from everything, and an endpoint in an
+unknown cell that does not block is scored by its distance like any other (``unknown_is_far``
+scores it as ``max_dist`` instead). The weight is the book's product over
 beams with a ``squash`` exponent (AMCL and Beluga sum ``p^3`` instead, a heuristic).
 """
 
@@ -16,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import ndimage
 
 import rangelib
 from localizer.core.casters import RayCasting
@@ -35,7 +42,7 @@ class LikelihoodFieldParams(Params):
     z_rand: float = param(0.05, "weight of the uniform random reading, over the range cap (laser_z_rand)")
     max_dist: float = param(2.0, "distances are capped here, metres (laser_likelihood_max_dist)")
     squash: float = param(1.0, "exponent on each beam's likelihood (overconfidence guard)")
-    unknown_is_far: bool = param(False, "score an endpoint in an unknown cell as max_dist away (AMCL: by its distance)")
+    unknown_is_far: bool = param(False, "score an endpoint in a (non-blocking) unknown cell as max_dist away (AMCL: by its distance)")
 
     def problems(self) -> list[str]:
         return [
@@ -56,7 +63,7 @@ class LikelihoodFieldModel:
     Parameters
     ----------
     map : Map
-        Distances are to its occupied cells.
+        Distances are to the contour of the cells of ``map.grid`` (what rays stop at).
     params : LikelihoodFieldParams
     max_range : float
         The model's range cap, metres: readings at or beyond it are skipped; ``z_rand`` is
@@ -72,10 +79,13 @@ class LikelihoodFieldModel:
         self.max_range = float(max_range)
         self.threads = ray_casting.threads
         self.squash = params.squash
-        occupied = rangelib.OccupancyGrid(map.occupied, map.resolution, map.origin)
+        blocking = map.grid.occupied
+        # Obstacle cells next to a crossable cell (the world outside the grid is empty).
+        contour = blocking & ndimage.binary_dilation(~blocking, np.ones((3, 3), bool), border_value=1)
+        surfaces = rangelib.OccupancyGrid(contour, map.resolution, map.origin)
         try:
             self.field = rangelib.LikelihoodField(
-                occupied, params.max_dist, unknown=map.unknown if params.unknown_is_far else None
+                surfaces, params.max_dist, unknown=map.unknown if params.unknown_is_far else None
             )
         except ValueError as error:
             raise LocalizerError(f"cannot build the likelihood field: {error}") from None
