@@ -2,7 +2,8 @@
 
 :class:`ReplayRecorder` is an ``on_scan`` callback of :func:`localizer.replay.replay_log` that keeps
 a small sample of each scan's cloud; :meth:`ReplayRecorder.save` renders an evenly spaced subset
-of the scans as frames, to MP4 through ffmpeg when it is installed, else to an animated GIF.
+of the scans as frames, to MP4 through the ffmpeg binary that the ``imageio-ffmpeg`` package
+ships (a system ffmpeg is not needed), or to an animated GIF when asked for a ``.gif``.
 """
 
 from __future__ import annotations
@@ -17,7 +18,26 @@ from localizer.plots import draw_map, plt
 from localizer.replay import ReplayStep
 from localizer.core.se2 import scan_endpoints
 
+import matplotlib  # noqa: E402
 from matplotlib.animation import FFMpegWriter, PillowWriter  # noqa: E402  (after plots set Agg)
+
+from localizer.errors import LocalizerError  # noqa: E402
+from localizer.outputs import atomic_path  # noqa: E402
+
+
+def ffmpeg_path() -> str:
+    """The ffmpeg binary of ``imageio-ffmpeg`` (a dependency), for matplotlib's video writer.
+
+    Raises
+    ------
+    LocalizerError
+        When the package is missing (a broken install), with how to install it.
+    """
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise LocalizerError("--animate needs the imageio-ffmpeg package: pip install imageio-ffmpeg") from None
+    return str(imageio_ffmpeg.get_ffmpeg_exe())
 
 
 @dataclass(frozen=True)
@@ -56,13 +76,14 @@ class ReplayRecorder:
         points = scan_endpoints(step.pose, scan.ranges, scan.angles, scan.laser_pose, scan.range_max)
         self.frames.append(Frame(scan.stamp, step.pose.copy(), sample.astype(np.float32), points.astype(np.float32)))
 
-    def save(self, path: str | Path, map: Map, *, max_frames: int = 100, fps: int = 12, dpi: int = 80) -> Path:
-        """Render the recording; returns the file written.
+    def save(self, path: str | Path, map: Map, *, max_frames: int = 100, fps: int = 12, dpi: int = 80,
+             progress: bool = False) -> Path:
+        """Render the recording (written atomically: complete or not at all); returns ``path``.
 
         Parameters
         ----------
         path : path
-            Wanted file; its suffix becomes ``.mp4`` when ffmpeg is available, else ``.gif``.
+            The file: ``.gif`` for an animated GIF, anything else becomes ``.mp4`` (H.264).
         map : Map
         max_frames : int
             At most this many frames, evenly spaced over the scans (keeps rendering quick).
@@ -73,10 +94,14 @@ class ReplayRecorder:
         """
         if not self.frames:
             raise ValueError("nothing recorded")
-        if FFMpegWriter.isAvailable():
-            path, writer = Path(path).with_suffix(".mp4"), FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+        path = Path(path)
+        writer: FFMpegWriter | PillowWriter
+        if path.suffix.lower() == ".gif":
+            writer = PillowWriter(fps=fps)
         else:
-            path, writer = Path(path).with_suffix(".gif"), PillowWriter(fps=fps)
+            path = path.with_suffix(".mp4")
+            matplotlib.rcParams["animation.ffmpeg_path"] = ffmpeg_path()
+            writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
         chosen = np.unique(np.linspace(0, len(self.frames) - 1, min(max_frames, len(self.frames))).round().astype(int))
         trajectory = np.array([frame.pose for frame in self.frames])
         fig, ax = plt.subplots(figsize=(8, 8), dpi=dpi)
@@ -89,8 +114,11 @@ class ReplayRecorder:
             ax.legend(loc="upper right", markerscale=4)
             title = ax.set_title("")
             fig.tight_layout()
-            with writer.saving(fig, str(path), dpi):
-                for index in chosen:
+            from tqdm import tqdm
+
+            frames = tqdm(chosen, desc=f"writing {path.name}", unit="frame", disable=not progress, leave=False)
+            with atomic_path(path) as temporary, writer.saving(fig, str(temporary), dpi):
+                for index in frames:
                     frame = self.frames[index]
                     x, y, theta = frame.pose
                     cloud.set_offsets(frame.particles)

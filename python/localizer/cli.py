@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+from importlib import metadata
+from types import FrameType
 
 from localizer.errors import LocalizerError
 
@@ -18,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="localizer",
         description="Monte Carlo localization of a 2D laser robot in a known occupancy-grid map.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         try:
@@ -30,9 +34,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def version() -> str:
+    """The installed package's version (``unknown`` when run from a source tree)."""
+    try:
+        return metadata.version("rangelib-localizer")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    # SIGTERM stops a command as Ctrl-C does: the same message and partial outputs.
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``localizer`` script; returns the exit code."""
     args = build_parser().parse_args(argv)
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread: signals stay as they are
+        previous = None
     try:
         return int(args.func(args) or 0)
     except LocalizerError as error:
@@ -41,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"localizer {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

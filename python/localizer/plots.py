@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.transforms import Affine2D  # noqa: E402
 
 from localizer.core.grid_map import Map  # noqa: E402
@@ -96,12 +97,67 @@ def draw_pose(ax: Axes, pose: np.ndarray, *, length: float = 0.6, colour: str = 
     )
 
 
-def _save(fig: plt.Figure, path: Path) -> Path:
-    """Lay out ``fig`` and write it to ``path``, creating its folder; returns ``path``."""
-    fig.tight_layout()
+def _save(fig: plt.Figure, path: Path, *, layout: bool = True) -> Path:
+    """Lay out ``fig`` (unless it is laid out already) and write it to ``path`` atomically
+    (complete or not at all), creating its folder; returns ``path``."""
+    from localizer.outputs import atomic_path
+
+    if layout:
+        fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary)
     return path
+
+
+# Layout of a map figure, inches: the longer side of the map panel, and the margins around it
+# (labels on the left and bottom, the title on top, one row of the legend below).
+_PANEL_INCHES = 9.0
+_LEFT, _RIGHT, _TOP, _BOTTOM, _LEGEND_ROW = 0.8, 0.25, 0.45, 0.55, 0.3
+_LEGEND_COLUMN = 2.4
+
+
+def map_figure(map: Map, legend_entries: int, *, dpi: int = 110) -> tuple[plt.Figure, Axes]:
+    """A figure whose map panel has the aspect of the map's known part (no empty bands), with
+    room for a legend of ``legend_entries`` below it (outside the map).
+
+    Returns
+    -------
+    fig, ax
+        The map is drawn on ``ax`` (framed, equal aspect); the caller adds the legend with
+        :func:`legend_below`.
+    """
+    xmin, xmax, ymin, ymax = known_extent(map)
+    width, height = xmax - xmin + 2 * _FRAME_MARGIN, ymax - ymin + 2 * _FRAME_MARGIN
+    scale = _PANEL_INCHES / max(width, height)
+    panel_w, panel_h = width * scale, height * scale
+    fig_w = max(panel_w + _LEFT + _RIGHT, 4.0)
+    columns = max(1, min(legend_entries, int(fig_w // _LEGEND_COLUMN)))
+    rows = -(-legend_entries // columns) if legend_entries else 0
+    bottom = _BOTTOM + rows * _LEGEND_ROW
+    fig_h = panel_h + bottom + _TOP
+    fig = plt.figure(figsize=(fig_w, fig_h), dpi=dpi)
+    left = (fig_w - panel_w - _LEFT - _RIGHT) / 2 + _LEFT
+    ax = fig.add_axes((left / fig_w, bottom / fig_h, panel_w / fig_w, panel_h / fig_h))
+    draw_map(ax, map)
+    fig._legend_columns = columns  # type: ignore[attr-defined]
+    return fig, ax
+
+
+def legend_below(fig: plt.Figure, ax: Axes, extra: list | None = None) -> None:
+    """The legend of ``ax``'s labelled artists (and ``extra`` handles) in the band below the map."""
+    handles, labels = ax.get_legend_handles_labels()
+    for handle in extra or []:
+        handles.append(handle)
+        labels.append(handle.get_label())
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=getattr(fig, "_legend_columns", 3), frameon=False,
+                   markerscale=3.0, bbox_to_anchor=(0.5, 0.0))
+
+
+def _pose_handle(colour: str, label: str) -> Line2D:
+    """A legend entry for the arrows of :func:`draw_pose`."""
+    return Line2D([], [], color=colour, marker=">", markersize=3, lw=1.5, label=label)
 
 
 def plot_run(
@@ -113,11 +169,16 @@ def plot_run(
     *,
     estimate: np.ndarray | None = None,
     converged_from: int | None = 0,
+    lost: list[tuple[int, int | None]] | None = None,
+    weights: np.ndarray | None = None,
+    truth: np.ndarray | None = None,
     title: str | None = None,
     max_particles: int = 5000,
     seed: int = 0,
 ) -> Path:
     """Save the picture of a run: map, estimated trajectory, final particle cloud, last scan.
+
+    The figure has the map's aspect and the legend below the map (:func:`map_figure`).
 
     Parameters
     ----------
@@ -130,12 +191,19 @@ def plot_run(
         The final particle cloud (at most ``max_particles`` drawn, picked at random).
     scan_points : array_like, shape (M, 2), optional
         World endpoints of the last scan seen from the final estimate
-        (:func:`localizer.scan_projection.scan_endpoints`).
+        (:func:`localizer.core.se2.scan_endpoints`).
     estimate : array_like, shape (3,), optional
         The final estimate, drawn as an arrow (default: the last trajectory pose).
     converged_from : int or None
-        Index of the first converged pose; the poses before it (a multi-modal cloud's estimate,
-        which jumps between modes) are drawn faint. None: nothing converged, all faint.
+        Index of the pose where the cloud settled; the poses before it (a multi-modal cloud's
+        estimate, which jumps between modes) are drawn faint. None: nothing converged, all faint.
+    lost : list of (int, int or None), optional
+        Later stretches ``[start, end)`` of poses where the cloud had lost convergence (end None:
+        to the last pose), drawn in their own style.
+    weights : array_like, shape (N,), optional
+        The particles' weights: heavier particles are drawn darker and on top.
+    truth : array_like, shape (G, 3), optional
+        The ground-truth path, metres.
     title : str, optional
     max_particles : int
         Cap on the particles drawn (keeps the file small).
@@ -150,14 +218,23 @@ def plot_run(
     path = Path(path)
     trajectory = np.asarray(trajectory, dtype=float).reshape(-1, 3)
     particles = np.asarray(particles, dtype=float).reshape(-1, 3)
+    weights = np.ones(len(particles)) if weights is None else np.asarray(weights, dtype=float).ravel()
     if len(particles) > max_particles:
-        particles = particles[np.random.default_rng(seed).choice(len(particles), max_particles, replace=False)]
+        chosen = np.random.default_rng(seed).choice(len(particles), max_particles, replace=False)
+        particles, weights = particles[chosen], weights[chosen]
     if estimate is None and len(trajectory):
         estimate = trajectory[-1]
-    fig, ax = plt.subplots(figsize=(10, 10), dpi=120)
+    entries = 2 + (truth is not None) + bool(lost) + (scan_points is not None) + (estimate is not None)
+    fig, ax = map_figure(map, entries)
     try:
-        draw_map(ax, map)
-        ax.scatter(particles[:, 0], particles[:, 1], s=3, c="tab:blue", alpha=0.4, lw=0, zorder=2, label="particles")
+        order = np.argsort(weights, kind="stable")
+        top = float(weights.max()) if weights.size and weights.max() > 0 else 1.0
+        shade = 0.25 + 0.75 * np.clip(weights[order] / top, 0.0, 1.0)
+        ax.scatter(particles[order, 0], particles[order, 1], s=4, c=shade, cmap="Blues", vmin=0.0, vmax=1.0, lw=0,
+                   zorder=2, label="particles (darker: heavier)")
+        if truth is not None:
+            truth = np.asarray(truth, dtype=float).reshape(-1, 3)
+            ax.plot(truth[:, 0], truth[:, 1], "-", color="tab:purple", lw=3, alpha=0.35, zorder=3, label="ground truth")
         start = len(trajectory) if converged_from is None else max(0, converged_from)
         if start > 0:
             before = trajectory[: start + 1]
@@ -166,15 +243,21 @@ def plot_run(
         if start < len(trajectory):
             after = trajectory[start:]
             ax.plot(after[:, 0], after[:, 1], "-", color="tab:green", lw=1.2, zorder=3, label="estimate")
-        if scan_points is not None and len(scan_points):
+        for k, (first, end) in enumerate(lost or []):
+            stretch = trajectory[max(first - 1, 0): len(trajectory) if end is None else end + 1]
+            ax.plot(stretch[:, 0], stretch[:, 1], "-", color="tab:red", lw=1.2, zorder=3,
+                    label="estimate while lost" if k == 0 else None)
+        if scan_points is not None:
             scan_points = np.asarray(scan_points, dtype=float).reshape(-1, 2)
-            ax.scatter(scan_points[:, 0], scan_points[:, 1], s=4, c="tab:orange", lw=0, zorder=4, label="last scan")
+            ax.scatter(scan_points[:, 0], scan_points[:, 1], s=5, c="tab:orange", lw=0, zorder=4, label="last scan")
+        extra = []
         if estimate is not None:
             draw_pose(ax, np.asarray(estimate, dtype=float))
-        ax.legend(loc="upper right", markerscale=4)
+            extra.append(_pose_handle("tab:red", "final estimate"))
+        legend_below(fig, ax, extra)
         if title:
             ax.set_title(title)
-        return _save(fig, path)
+        return _save(fig, path, layout=False)
     finally:
         plt.close(fig)
 
@@ -232,7 +315,8 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
         plt.close(fig)
 
 
-def plot_replay(path: str | Path, map: Map, result: ReplayResult, *, title: str | None = None) -> Path:
+def plot_replay(path: str | Path, map: Map, result: ReplayResult, *, title: str | None = None,
+                truth: np.ndarray | None = None) -> Path:
     """``plot_run`` of a replayed log: the last scan is drawn from the pose estimated at that
     scan (the trajectory's last pose; the filter's own estimate may be some gated scans older).
 
@@ -243,10 +327,13 @@ def plot_replay(path: str | Path, map: Map, result: ReplayResult, *, title: str 
     map : Map
     result : localizer.replay.ReplayResult
     title : str, optional
+    truth : array_like, shape (G, 3), optional
+        The ground-truth path, metres and radians.
     """
     from localizer.core.se2 import scan_endpoints
 
     last_pose = np.asarray(result.poses[-1], dtype=float)
     scan = scan_endpoints(last_pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
     return plot_run(path, map, result.poses, result.particles, scan, estimate=last_pose,
-                    converged_from=result.converged_scan, title=title)
+                    converged_from=result.converged_scan, lost=result.losses, weights=result.weights,
+                    truth=truth, title=title)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,36 +28,11 @@ from localizer.core.config import FilterConfig
 from localizer.core.estimate import Estimate
 from localizer.core.filter import ParticleFilter
 from localizer.core.grid_map import Map
-from localizer.core.params import Params, param
+from localizer.convergence import Convergence, settle
 from localizer.core.se2 import compose, relative
 from localizer.errors import LocalizerError
 from localizer.io.records import Record, Scan
 from localizer.io.trajectory import TumWriter
-
-
-@dataclass(frozen=True)
-class Convergence(Params):
-    """When a cloud counts as converged (reported in summary.json): one tight, dominant cluster."""
-
-    section = "convergence"
-
-    position_std: float = param(0.5, "converged when the estimate's largest x-y std is below, metres")
-    heading_std: float = param(float(np.deg2rad(10.0)), "... and its heading std below, radians")
-    min_weight: float = param(0.9, "... and its cluster holds this share of the weight")
-
-    def problems(self) -> list[str]:
-        ok = self.position_std > 0 and self.heading_std > 0 and 0 <= self.min_weight <= 1
-        return [] if ok else ["position_std and heading_std must be > 0, min_weight in [0, 1]"]
-
-    def spread(self, estimate: Estimate) -> tuple[float, float]:
-        """(position std m, heading std rad) of an estimate's covariance."""
-        cov = estimate.covariance
-        position = float(np.sqrt(max(np.linalg.eigvalsh(cov[:2, :2]).max(), 0.0)))
-        return position, float(np.sqrt(max(cov[2, 2], 0.0)))
-
-    def holds(self, estimate: Estimate) -> bool:
-        position, heading = self.spread(estimate)
-        return position < self.position_std and heading < self.heading_std and estimate.weight >= self.min_weight
 
 
 @dataclass
@@ -119,7 +94,9 @@ class ReplayResult:
     update_seconds : ndarray, shape (U,)
         Wall time of each sensor update (motion, weighing, resampling, estimate), seconds.
     converged_scan : int or None
-        First scan index from which the convergence test held through the end of the log.
+        The scan at which the cloud settled and stayed: the first of at least
+        ``convergence.settle_scans`` consecutive scans that pass the convergence test (or of a
+        shorter run that lasts to the end); see :func:`localizer.convergence.settle`.
     first_converged_scan : int or None
         First scan index at which the convergence test held at all.
     estimate : Estimate
@@ -132,6 +109,13 @@ class ReplayResult:
         Time of the whole replay, from the first record to the last scan.
     stamps_ns : ndarray, shape (S,), int64, or None
         The scans' exact times, integer nanoseconds, when every scan carried one (ROS bags).
+    losses : list of (int, int or None)
+        After ``converged_scan``, the stretches where the test failed: (first failing scan,
+        first scan passing again, None if it never did).
+    stable_scan : int or None
+        First scan from which the test held through the last scan.
+    interrupted : bool
+        The replay was stopped (Ctrl-C, SIGTERM) before the records ended.
     """
 
     times: np.ndarray
@@ -153,6 +137,9 @@ class ReplayResult:
     weight_resets: int = 0
     wall_seconds: float = 0.0
     stamps_ns: np.ndarray | None = None
+    losses: list[tuple[int, int | None]] = field(default_factory=list)
+    stable_scan: int | None = None
+    interrupted: bool = False
 
     @property
     def scans(self) -> int:
@@ -175,6 +162,7 @@ class ReplayResult:
             exact["first_stamp_ns"] = int(self.stamps_ns[0]) if self.scans else None
             exact["converged_stamp_ns"] = int(self.stamps_ns[self.converged_scan]) if self.converged else None
         return {
+            "status": "interrupted" if self.interrupted else "complete",
             "scans": self.scans,
             "updates": int(self.updated.sum()),
             "odometry_records": self.odometry_records,
@@ -186,6 +174,13 @@ class ReplayResult:
             "converged_scan": self.converged_scan,
             "first_converged_scan": self.first_converged_scan,
             "converged_time": float(self.times[self.converged_scan]) if self.converged else None,
+            "converged_at_end": self.stable_scan is not None,
+            "stable_from_scan": self.stable_scan,
+            "convergence_losses": [
+                {"lost_scan": lost, "lost_time": float(self.times[lost]),
+                 "regained_scan": back, "regained_time": None if back is None else float(self.times[back])}
+                for lost, back in self.losses
+            ],
             **exact,
             "weight_resets": self.weight_resets,
             "final_estimate": {
@@ -257,6 +252,7 @@ def replay(
     caster: Any = None,
     source: str = "the input",
     keep_ranges: bool = True,
+    interruptible: bool = False,
 ) -> ReplayResult:
     """Localize the robot of a record stream in ``map``.
 
@@ -283,6 +279,9 @@ def replay(
     keep_ranges : bool
         Keep every scan's readings in the result (``ranges``); False keeps only the last one, so
         that a long recording is streamed in bounded memory.
+    interruptible : bool
+        A KeyboardInterrupt (Ctrl-C; SIGTERM under ``localizer``) after the first scan ends the
+        replay early with the result so far (``interrupted`` set) instead of propagating.
 
     Returns
     -------
@@ -312,56 +311,67 @@ def replay(
     odom_at_update: np.ndarray | None = None  # odometry pose of the last sensor update
     estimate: Estimate | None = None
 
+    interrupted = False
     with TumWriter(tum_path) if tum_path is not None else contextlib.nullcontext() as writer:
-        for record in records:
-            if not isinstance(record, Scan):
-                checks.odometry(record.pose, record.source)
-                odometry_records += 1
-                continue
-            checks.odometry(record.odometry, record.source)
-            checks.scan(record)
-            if pf is None:
-                first = record
-                pf = ParticleFilter(map, config, range_max=record.range_max, caster=caster)
-                if initial_pose is None:
-                    pf.initialize_global()
+        try:
+            for record in records:
+                if not isinstance(record, Scan):
+                    checks.odometry(record.pose, record.source)
+                    odometry_records += 1
+                    continue
+                checks.odometry(record.odometry, record.source)
+                checks.scan(record)
+                if pf is None:
+                    first = record
+                    pf = ParticleFilter(map, config, range_max=record.range_max, caster=caster)
+                    if initial_pose is None:
+                        pf.initialize_global()
+                    else:
+                        pf.initialize_pose(np.asarray(initial_pose, dtype=float), initial_covariance)
+                odom = record.odometry
+                delta = relative(odom_at_update, odom) if odom_at_update is not None else np.zeros(3)
+                gate_open = estimate is None or config.update.due(delta)
+                if gate_open:
+                    tick = time.perf_counter()
+                    if estimate is not None:
+                        pf.predict(delta)
+                    pf.update(record.ranges, record.angles, laser_pose=record.laser_pose, range_min=record.range_min)
+                    estimate = pf.estimate()
+                    update_seconds.append(time.perf_counter() - tick)
+                    odom_at_update = odom
+                    pose = np.asarray(estimate.pose, dtype=float)
                 else:
-                    pf.initialize_pose(np.asarray(initial_pose, dtype=float), initial_covariance)
-            odom = record.odometry
-            delta = relative(odom_at_update, odom) if odom_at_update is not None else np.zeros(3)
-            gate_open = estimate is None or config.update.due(delta)
-            if gate_open:
-                tick = time.perf_counter()
-                if estimate is not None:
-                    pf.predict(delta)
-                pf.update(record.ranges, record.angles, laser_pose=record.laser_pose, range_min=record.range_min)
-                estimate = pf.estimate()
-                update_seconds.append(time.perf_counter() - tick)
-                odom_at_update = odom
-                pose = np.asarray(estimate.pose, dtype=float)
-            else:
-                pose = compose(estimate.pose, delta)
-            index = len(times)
-            times.append(record.stamp)
-            poses.append(pose)
-            updated.append(gate_open)
-            spreads.append(convergence.spread(estimate))
-            cluster_weights.append(float(estimate.weight))
-            converged.append(convergence.holds(estimate))
-            if not keep_ranges:
-                ranges.clear()
-            ranges.append(record.ranges.astype(np.float32))
-            stamps_ns.append(record.stamp_ns)
-            if writer is not None:
-                writer.write(record.stamp, pose, record.stamp_ns)
-            if on_scan is not None:
-                on_scan(ReplayStep(index, record, gate_open, pose, record.angles, pf, estimate))
+                    pose = compose(estimate.pose, delta)
+                index = len(times)
+                times.append(record.stamp)
+                poses.append(pose)
+                updated.append(gate_open)
+                spreads.append(convergence.spread(estimate))
+                cluster_weights.append(float(estimate.weight))
+                converged.append(convergence.holds(estimate))
+                if not keep_ranges:
+                    ranges.clear()
+                ranges.append(record.ranges.astype(np.float32))
+                stamps_ns.append(record.stamp_ns)
+                if writer is not None:
+                    writer.write(record.stamp, pose, record.stamp_ns)
+                if on_scan is not None:
+                    on_scan(ReplayStep(index, record, gate_open, pose, record.angles, pf, estimate))
+        except KeyboardInterrupt:
+            if not interruptible or len(times) == 0:
+                raise
+            interrupted = True
+            # The interrupt may fall between two appends: keep the scans every list has.
+            per_scan: tuple[list, ...] = (times, poses, updated, spreads, cluster_weights, converged, stamps_ns)
+            n = min(len(values) for values in per_scan)
+            for values in per_scan:
+                del values[n:]
+            if keep_ranges:
+                del ranges[n:]
     if pf is None or first is None or estimate is None:
         raise LocalizerError(f"{source}: no laser scans")
 
-    holds = np.asarray(converged, dtype=bool)
-    failing = np.flatnonzero(~holds)
-    converged_scan = int(failing[-1] + 1) if failing.size else 0
+    settling = settle(np.asarray(converged, dtype=bool), convergence.settle_scans)
     return ReplayResult(
         times=np.asarray(times, dtype=float),
         poses=np.asarray(poses, dtype=float),
@@ -373,8 +383,8 @@ def replay(
         laser_offset=np.asarray(first.laser_pose, dtype=float),
         max_range=float(first.range_max),
         update_seconds=np.asarray(update_seconds, dtype=float),
-        converged_scan=converged_scan if converged_scan < len(times) else None,
-        first_converged_scan=int(np.flatnonzero(holds)[0]) if holds.any() else None,
+        converged_scan=settling.settled_scan,
+        first_converged_scan=settling.first_scan,
         estimate=estimate,
         particles=np.array(pf.particles, copy=True),
         weights=np.array(pf.weights, copy=True),
@@ -382,4 +392,7 @@ def replay(
         weight_resets=int(pf.weight_resets),
         wall_seconds=time.perf_counter() - start,
         stamps_ns=None if None in stamps_ns else np.asarray(stamps_ns, dtype=np.int64),
+        losses=settling.losses,
+        stable_scan=settling.stable_scan,
+        interrupted=interrupted,
     )

@@ -21,11 +21,12 @@ import yaml
 from localizer.core.config import FLAT_KEYS, SECTIONS, TOP_LEVEL, FilterConfig
 from localizer.core.params import Params
 from localizer.errors import LocalizerError
+from localizer.io.image_map import ImageMap
 from localizer.io.records import LaserLayout
-from localizer.replay import Convergence
+from localizer.convergence import Convergence
 
 #: The sections besides the filter's.
-RUN_SECTIONS: dict[str, type[Params]] = {"laser": LaserLayout, "convergence": Convergence}
+RUN_SECTIONS: dict[str, type[Params]] = {"laser": LaserLayout, "convergence": Convergence, "map": ImageMap}
 
 #: Keys of the earlier flat layout outside the filter -> (section, key).
 RUN_FLAT_KEYS: dict[str, tuple[str, str]] = {
@@ -49,11 +50,14 @@ class RunConfig:
     laser : LaserLayout
         The laser of CMU-format logs (the files do not say which laser took them).
     convergence : Convergence
+    map : ImageMap
+        The resolution, origin and thresholds of a plain image map (others state their own).
     """
 
     filter: FilterConfig = field(default_factory=FilterConfig)
     laser: LaserLayout = LaserLayout()
     convergence: Convergence = Convergence()
+    map: ImageMap = ImageMap()
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> "RunConfig":
@@ -86,11 +90,12 @@ class RunConfig:
             FilterConfig.from_dict(filter_values),
             LaserLayout.from_dict(run["laser"]),
             Convergence.from_dict(run["convergence"]),
+            ImageMap.from_dict(run["map"]),
         )
 
     def to_dict(self) -> dict[str, Any]:
         """The nested mapping :meth:`from_dict` reads."""
-        return {**self.filter.to_dict(), "laser": self.laser.to_dict(), "convergence": self.convergence.to_dict()}
+        return {**self.filter.to_dict(), **{name: getattr(self, name).to_dict() for name in RUN_SECTIONS}}
 
     @classmethod
     def documentation(cls) -> dict[str, str]:
@@ -103,6 +108,10 @@ class RunConfig:
     def with_filter(self, **changes: Any) -> "RunConfig":
         """A copy with some filter values changed (validated; keys as :meth:`FilterConfig.updated` takes)."""
         return dataclasses.replace(self, filter=self.filter.updated(changes))
+
+    def with_map(self, **changes: Any) -> "RunConfig":
+        """A copy with some ``map:`` values changed (validated)."""
+        return dataclasses.replace(self, map=ImageMap.from_dict({**self.map.to_dict(), **changes}))
 
 
 def _yaml_value(value: Any) -> str:

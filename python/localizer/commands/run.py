@@ -6,7 +6,10 @@ is streamed (only the last scan is kept), its stamps kept to the nanosecond.
 
 Writes to the output directory: ``trajectory.tum`` (one estimate per scan, flushed as it goes),
 ``summary.json``, ``trajectory.png`` and, with ``--animate``, ``replay.mp4`` (or ``.gif``); with
-``--bag --out-bag`` also ``result.bag`` (ROS 1) or the ROS 2 bag ``result/``.
+``--bag --out-bag`` also ``result.bag`` (ROS 1) or the ROS 2 bag ``result/``. Once the inputs are
+read, the files an earlier run left there are removed (:mod:`localizer.outputs`), and each file
+is renamed into place only when complete. Ctrl-C or SIGTERM stops the replay and still writes the
+outputs of the scans so far, ``summary.json`` saying ``"status": "interrupted"``.
 """
 
 from __future__ import annotations
@@ -19,11 +22,18 @@ from pathlib import Path
 import numpy as np
 
 from localizer.commands import bag_run
+from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
+from localizer.core.casters import METHODS
+from localizer.core.config import FilterConfig
+from localizer.core.grid_map import Map
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import count_scans, read_cmu_log
-from localizer.io.maps import load_map
+from localizer.outputs import OutputDir, partial_path, write_text_atomic
 from localizer.replay import ReplayResult, ReplayStep, replay
 from localizer.run_config import RunConfig, load_config
+
+#: Everything a run may write into --out (an earlier run's are removed first).
+OUTPUTS = ("trajectory.tum", "summary.json", "trajectory.png", "replay.mp4", "replay.gif", "result.bag", "result/")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,22 +43,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Replay a CMU robot log (plain or .gz) or a ROS 1 / ROS 2 bag through the particle filter "
         "in MAP. Without --initial-pose the robot is localized globally (particles uniform over free space).",
     )
-    parser.add_argument("--map", type=Path, help="map: ROS .yaml, CMU .dat[.gz], or an image (or --map-topic)")
+    defaults = FilterConfig()
+    parser.add_argument("--map", type=Path, help="map: ROS .yaml, CMU .dat[.gz], or an image with --resolution (or --map-topic)")
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--log", type=Path, help="CMU log (robotdata*.log[.gz])")
     source.add_argument("--bag", type=Path, help="ROS 1 .bag file or ROS 2 bag directory (sqlite3 or MCAP)")
-    parser.add_argument("--out", type=Path, help="output directory (created)")
-    parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`)")
-    parser.add_argument("--particles", type=int, help="number of particles")
-    parser.add_argument("--beams", type=int, help="beams per scan used by the sensor model (0 = all)")
-    parser.add_argument("--method", help="ray casting: bl, rm, cddt, pcddt or glt")
-    parser.add_argument("--seed", type=int, help="random seed")
+    parser.add_argument("--out", type=Path, help="output directory (created; an earlier run's outputs in it are replaced)")
+    parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`); flags override it")
+    parser.add_argument("--particles", type=int, help=f"number of particles (default {defaults.particles})")
+    parser.add_argument("--beams", type=int,
+                        help=f"beams per scan used by the sensor model, 0 = all (default {defaults.scan.beams})")
+    parser.add_argument("--method", help=f"ray casting: {', '.join(METHODS)}, any case (default {defaults.ray_casting.method})")
+    parser.add_argument("--seed", type=int, help=f"random seed (default {defaults.seed})")
     parser.add_argument("--initial-pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
-                        help="start tracking around this map pose (metres, radians) instead of global localization")
-    parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
-    parser.add_argument("--animate", action="store_true", help="also write replay.mp4 (replay.gif without ffmpeg)")
+                        help="start tracking around this map pose (metres, radians) instead of global localization (default)")
+    parser.add_argument("--threads", type=int, help=f"ray-casting threads, 0 = all cores (default {defaults.ray_casting.threads})")
+    parser.add_argument("--animate", action="store_true", help="also write replay.mp4 (ffmpeg from imageio-ffmpeg)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no report")
     parser.add_argument("--skip-bad-lines", action="store_true", help="skip malformed log lines instead of stopping")
+    parser.add_argument("--gt", type=Path, metavar="TUM",
+                        help="ground truth to draw in trajectory.png (default: ground_truth.tum beside the log, if any)")
+    add_map_arguments(parser)
     bag_run.add_arguments(parser)
     parser.set_defaults(func=run)
 
@@ -63,17 +78,33 @@ def build_config(args: argparse.Namespace) -> RunConfig:
         "ray_casting.method": args.method,
         "ray_casting.threads": args.threads,
     }
-    return config.with_filter(**{k: v for k, v in flags.items() if v is not None})
+    return map_config(args, config.with_filter(**{k: v for k, v in flags.items() if v is not None}))
 
 
-def _output_dir(path: Path) -> Path:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise LocalizerError(f"--out {path}: exists and is not a directory") from None
-    except OSError as error:
-        raise LocalizerError(f"--out {path}: cannot create: {error.strerror or error}") from None
-    return path
+def check_initial_pose(map: Map, pose: list[float] | None) -> None:
+    """Refuse an ``--initial-pose`` outside the map's grid; warn for one on a cell that is not free."""
+    if pose is None:
+        return
+    point = np.asarray(pose[:2], dtype=float).reshape(1, 2)
+    rows, cols, inside = map.cell_index(point)
+    if not inside[0]:
+        h, w = map.shape
+        raise LocalizerError(
+            f"--initial-pose {pose[0]:g} {pose[1]:g}: outside the map ({w} x {h} cells of {map.resolution:g} m, "
+            f"origin {tuple(round(v, 3) for v in map.origin)}); the pose is in map metres"
+        )
+    if not map.free[rows[0], cols[0]]:
+        print(f"localizer run: warning: --initial-pose {pose[0]:g} {pose[1]:g} is on an occupied or unknown cell",
+              file=sys.stderr)
+
+
+def check_beams(requested: int | None, step: ReplayStep) -> None:
+    """Refuse ``--beams`` above the scans' beam count (the first scan's)."""
+    if requested is not None and step.index == 0 and requested > len(step.scan.ranges):
+        raise LocalizerError(
+            f"--beams {requested}: the scans have only {len(step.scan.ranges)} beams ({step.scan.source}); "
+            "use at most that, or 0 for all"
+        )
 
 
 def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, result: ReplayResult, bad_lines: list[int],
@@ -92,7 +123,7 @@ def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, resul
         "bad_lines_skipped": len(bad_lines),
         "parameters": config.to_dict(),
     }
-    path.write_text(json.dumps(summary, indent=2) + "\n")
+    write_text_atomic(path, json.dumps(summary, indent=2) + "\n")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -108,16 +139,18 @@ def run(args: argparse.Namespace) -> int:
             raise LocalizerError(f"--log {args.log}: no such file")
     config = build_config(args)
     if args.map is not None:
-        map = load_map(args.map)
+        map = load_map_of(args.map, args, config)
     else:
         from localizer.io.ros_bag import read_map_topic
 
         map = read_map_topic(args.bag, args.map_topic)
-    out = _output_dir(args.out)
+    check_initial_pose(map, args.initial_pose)
+    out = OutputDir(args.out, OUTPUTS)
     reader = bag_run.open_reader(args) if args.bag is not None else read_cmu_log(
         args.log, laser=config.laser, skip_bad_lines=args.skip_bad_lines)
+    out.clear()  # the inputs are good: an earlier run's outputs go now, not after a typo
 
-    callbacks = []
+    callbacks = [lambda step: check_beams(args.beams, step)]
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -131,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
 
         recorder = ReplayRecorder(seed=config.filter.seed)
         callbacks.append(recorder)
-    result_bag = bag_run.ResultRecorder(out, reader) if args.bag is not None and args.out_bag else None
+    result_bag = bag_run.ResultRecorder(out.path, reader) if args.bag is not None and args.out_bag else None
     if result_bag is not None:
         callbacks.append(result_bag)
 
@@ -139,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
         for callback in callbacks:
             callback(step)
 
+    tum = out / "trajectory.tum"
     try:
         with reader:
             result = replay(
@@ -146,27 +180,38 @@ def run(args: argparse.Namespace) -> int:
                 reader,
                 config.filter,
                 initial_pose=np.array(args.initial_pose) if args.initial_pose else None,
-                tum_path=out / "trajectory.tum",
+                tum_path=partial_path(tum),
                 convergence=config.convergence,
-                on_scan=on_scan if callbacks else None,
+                on_scan=on_scan,
                 source=str(args.log if args.bag is None else args.bag),
                 keep_ranges=args.bag is None,
+                interruptible=True,
             )
     finally:
         if bar is not None:
             bar.close()
         if result_bag is not None:
             result_bag.close()
+    partial_path(tum).replace(tum)
+    out.wrote(tum.name)
+    if result.interrupted:
+        print(f"localizer run: interrupted after {result.scans} scans: writing the outputs so far", file=sys.stderr)
     bad_lines = getattr(reader, "bad_lines", [])
     bag = bag_run.summary(reader) if args.bag is not None else None
 
     write_summary(out / "summary.json", args, config, result, bad_lines, bag)
+    out.wrote("summary.json")
     from localizer.plots import plot_replay
 
     name = (args.log if args.bag is None else args.bag).name
-    plot_replay(out / "trajectory.png", map, result,
-                title=f"{name}: {result.scans} scans, {config.filter.particles} particles")
-    video = recorder.save(out / "replay.mp4", map) if recorder is not None else None
+    plot_replay(out / "trajectory.png", map, result, truth=ground_truth(args),
+                title=f"{name}: {result.scans} scans, {config.filter.particles} particles"
+                + (" (interrupted)" if result.interrupted else ""))
+    out.wrote("trajectory.png")
+    if recorder is not None:
+        out.wrote(recorder.save(out / "replay.mp4", map, progress=not args.quiet).name)
+    if result_bag is not None:
+        out.wrote(result_bag.path.name + ("" if result_bag.path.suffix else "/"))
 
     if bag is not None and sum(bag["scans_dropped"].values()):
         dropped = bag["scans_dropped"]
@@ -176,12 +221,35 @@ def run(args: argparse.Namespace) -> int:
         print(f"localizer run: skipped {len(bad_lines)} malformed line(s), first at line {bad_lines[0]}", file=sys.stderr)
     if not result.converged:
         print("localizer run: warning: the estimate did not converge (see summary.json)", file=sys.stderr)
+    elif result.stable_scan is None:
+        print(f"localizer run: warning: the estimate lost convergence at scan {result.losses[-1][0]} and did not "
+              "regain it (see summary.json)", file=sys.stderr)
     if not args.quiet:
         x, y, theta = result.estimate.pose
-        converged = f"converged at scan {result.converged_scan}" if result.converged else "did not converge"
         print(f"{result.scans} scans in {result.wall_seconds:.1f} s ({result.scans / result.wall_seconds:.0f} scans/s), "
-              f"{converged}; final pose x={x:.2f} m y={y:.2f} m theta={np.degrees(theta):.1f} deg")
-        outputs = ["trajectory.tum", "summary.json", "trajectory.png"] + ([video.name] if video else [])
-        outputs += [result_bag.path.name + ("" if result_bag.path.suffix else "/")] if result_bag is not None else []
-        print(f"wrote {', '.join(outputs)} in {out}")
-    return 0
+              f"{convergence_text(result)}; final pose x={x:.2f} m y={y:.2f} m theta={np.degrees(theta):.1f} deg")
+        print(out.listing())
+    return 130 if result.interrupted else 0
+
+
+def ground_truth(args: argparse.Namespace) -> np.ndarray | None:
+    """The poses (G, 3) of ``--gt``, or of a ``ground_truth.tum`` beside the input (a simulated drive)."""
+    from localizer.io.trajectory import read_tum
+
+    path = args.gt
+    if path is None:
+        beside = (args.log if args.bag is None else args.bag).parent / "ground_truth.tum"
+        path = beside if beside.is_file() else None
+    return None if path is None else read_tum(path)[1]
+
+
+def convergence_text(result: ReplayResult) -> str:
+    """"converged at scan 56 (t = 12.3 s); lost at scans 300-320, 650-" or "did not converge"."""
+    if not result.converged:
+        return "did not converge"
+    scan = result.converged_scan
+    text = f"converged at scan {scan} (t = {result.times[scan] - result.times[0]:.1f} s)"
+    if result.losses:
+        spans = [f"{lost}-{'' if back is None else back}" for lost, back in result.losses]
+        text += f"; lost at scans {', '.join(spans)}" + ("" if result.losses[-1][1] is None else " (regained)")
+    return text

@@ -32,6 +32,12 @@ class RayCasting(Params):
     theta_bins: int = param(0, "heading bins of cddt / pcddt / glt, 0 = rangelib's default")
     threads: int = param(0, "worker threads of the sensor kernels, 0 = all cores")
 
+    def __post_init__(self) -> None:
+        # Method names are case-insensitive (``CDDT`` as the papers write it).
+        if isinstance(self.method, str):
+            object.__setattr__(self, "method", self.method.lower())
+        super().__post_init__()
+
     def problems(self) -> list[str]:
         return [
             message
@@ -59,6 +65,7 @@ def make_caster(grid: rangelib.OccupancyGrid, method: str, max_range: float, the
         For an unknown method name, or a structure rangelib refuses to build (a lookup table
         over its memory budget, say).
     """
+    method = method.lower()
     if method not in METHODS:
         raise LocalizerError(f"unknown ray-casting method {method!r}; choose one of {list(METHODS)}")
     cls, kwargs = METHODS[method]
