@@ -4,8 +4,9 @@ With no arguments it needs no files: it builds the procedural floor of :mod:`loc
 simulates a 60 s drive with "some" noise (:mod:`localizer.sim.simulator`), replays the log through the
 filter from a uniform initial cloud (:func:`localizer.replay.replay`, the loop of
 ``localizer run``), evaluates the trajectory against the ground truth (:mod:`localizer.eval.evaluate`)
-and writes into ``--out``: ``log.log``, ``ground_truth.tum``, ``simulation.json``,
-``trajectory.tum``, ``summary.json``, ``eval.json``, ``trajectory.png`` and ``errors.png``.
+and writes into ``--out``: the drive (``log.log``, or the bag), ``ground_truth.tum``,
+``simulation.json``, ``trajectory.tum``, ``summary.json``, ``eval.json``, ``trajectory.png``,
+``errors.png`` and ``report.txt`` (what it printed), replacing an earlier demo's files there.
 Exits 1 if the filter does not localize the robot.
 """
 
@@ -17,8 +18,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from localizer.errors import LocalizerError
+from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
 
+#: Everything the demo may write into --out (an earlier demo's are removed first).
+OUTPUTS = ("log.log", "drive.bag", "drive/", "ground_truth.tum", "simulation.json", "trajectory.tum", "summary.json",
+           "eval.json", "trajectory.png", "errors.png", "report.txt")
 #: The demo's drive.
 DURATION = 60.0
 NOISE = "some"
@@ -58,14 +62,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
     parser.add_argument("--format", choices=["cmu", "ros1", "ros2"], default="cmu",
                         help="record the drive as a CMU log (default), a ROS 1 bag or a ROS 2 bag, and localize from it")
+    add_map_arguments(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from localizer.eval.evaluate import evaluate, write_metrics
     from localizer.io.cmu_log import read_cmu_log
-    from localizer.io.maps import load_map
     from localizer.io.trajectory import read_tum
+    from localizer.outputs import OutputDir, partial_path
     from localizer.plots import plot_errors, plot_replay
     from localizer.replay import replay
     from localizer.run_config import RunConfig
@@ -73,25 +78,31 @@ def run(args: argparse.Namespace) -> int:
     from localizer.sim.simulator import SimulationConfig, simulate
 
     start = time.perf_counter()
-    out = args.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise LocalizerError(f"--out {out}: cannot create: {error.strerror or error}") from None
-    map = load_map(args.map) if args.map is not None else build_demo_map(args.seed)
-    where = str(args.map) if args.map is not None else f"generated floor (seed {args.seed})"
-    h, w = map.shape
-    print(f"map: {where}, {w * map.resolution:.0f} x {h * map.resolution:.0f} m at {map.resolution * 100:.0f} cm")
-
     sim_config = SimulationConfig.with_noise(NOISE, duration=DURATION)
-    sim = simulate(map, sim_config, seed=args.seed)
-    log = sim.write(out, args.format, map=map)
-    print(f"simulated {DURATION:.0f} s drive, noise '{NOISE}', {len(sim.scan_times)} scans")
-
+    # The configuration is checked first: a bad flag fails before a minute of simulating.
     overrides = dict(DEMO_FILTER, seed=args.seed)
     flags = {"particles": args.particles, "ray_casting.method": args.method, "ray_casting.threads": args.threads}
     overrides.update({k: v for k, v in flags.items() if v is not None})
-    config = RunConfig(laser=sim_config.laser).with_filter(**overrides)
+    config = map_config(args, RunConfig(laser=sim_config.laser)).with_filter(**overrides)
+    map = load_map_of(args.map, args, config) if args.map is not None else build_demo_map(args.seed)
+    out = OutputDir(args.out, OUTPUTS)
+    out.clear()
+    report: list[str] = []
+
+    def say(line: str) -> None:
+        print(line, flush=True)
+        report.append(line)
+
+    where = str(args.map) if args.map is not None else f"generated floor (seed {args.seed})"
+    h, w = map.shape
+    say(f"map: {where}, {w * map.resolution:.0f} x {h * map.resolution:.0f} m at {map.resolution * 100:.0f} cm")
+
+    sim = simulate(map, sim_config, seed=args.seed)
+    log = sim.write(out.path, args.format, map=map)
+    for name in (log.name + ("/" if log.is_dir() else ""), "ground_truth.tum", "simulation.json"):
+        out.wrote(name)
+    say(f"simulated {DURATION:.0f} s drive, noise '{NOISE}', {len(sim.scan_times)} scans")
+
     if args.format == "cmu":
         records: Any = read_cmu_log(log, laser=config.laser)
     else:
@@ -99,25 +110,38 @@ def run(args: argparse.Namespace) -> int:
 
         records = BagReader(log)
     with records:
-        result = replay(map, records, config.filter, tum_path=out / "trajectory.tum", convergence=config.convergence)
-    evaluation = evaluate(*read_tum(out / "ground_truth.tum"), *read_tum(out / "trajectory.tum"))
+        result = replay(map, records, config.filter, tum_path=partial_path(out / "trajectory.tum"),
+                        convergence=config.convergence)
+    partial_path(out / "trajectory.tum").replace(out / "trajectory.tum")
+    out.wrote("trajectory.tum")
+    truth = read_tum(out / "ground_truth.tum")
+    evaluation = evaluate(*truth, *read_tum(out / "trajectory.tum"))
     metrics = evaluation.metrics()
     write_metrics(out / "eval.json", metrics)
-    (out / "summary.json").write_text(json.dumps({**result.summary(), "parameters": config.to_dict()}, indent=2) + "\n")
-    plot_replay(out / "trajectory.png", map, result, title=f"demo: global localization, {config.filter.particles} particles")
+    out.write_text("summary.json", json.dumps({**result.summary(), "parameters": config.to_dict()}, indent=2) + "\n")
+    out.wrote("eval.json")
+    plot_replay(out / "trajectory.png", map, result, truth=truth[1],
+                title=f"demo: global localization, {config.filter.particles} particles")
     plot_errors(out / "errors.png", evaluation, map, title="demo: error against ground truth")
+    out.wrote("trajectory.png")
+    out.wrote("errors.png")
 
     conv = metrics["convergence"]
     after = metrics["after_convergence"]
-    print(f"localized {result.scans} scans with {config.filter.particles} particles, {config.filter.scan.beams} beams "
-          f"in {result.wall_seconds:.1f} s")
+    say(f"localized {result.scans} scans with {config.filter.particles} particles, {config.filter.scan.beams} beams "
+        f"in {result.wall_seconds:.1f} s")
+    status = 0
     if not conv["converged"]:
         final = float(evaluation.position_error[-1])
-        print(f"FAILED: the estimate never stayed within {conv['threshold_m']} m of the truth (final error {final:.2f} m)")
-        return 1
-    print(f"converged after {conv['time_s']:.1f} s of driving; from then on position error rmse "
-          f"{after['ate_position_m']['rmse'] * 100:.1f} cm (max {after['ate_position_m']['max'] * 100:.1f} cm), "
-          f"heading rmse {after['ate_heading_deg']['rmse']:.2f} deg")
-    print(f"wrote trajectory.png, errors.png, eval.json, trajectory.tum, {log.name} in {out} "
-          f"(total {time.perf_counter() - start:.1f} s)")
-    return 0
+        say(f"FAILED: the estimate never stayed within {conv['threshold_m']} m of the truth (final error {final:.2f} m)")
+        status = 1
+    else:
+        # One convergence time, the ground truth's: the first time after which the position
+        # error stays under the threshold (summary.json also has the filter's own view).
+        say(f"converged after {conv['time_s']:.1f} s of driving (position error under {conv['threshold_m']} m from "
+            f"then on); from then on position error rmse {after['ate_position_m']['rmse'] * 100:.1f} cm "
+            f"(max {after['ate_position_m']['max'] * 100:.1f} cm), heading rmse {after['ate_heading_deg']['rmse']:.2f} deg")
+    out.wrote("report.txt")
+    say(f"{out.listing()} (total {time.perf_counter() - start:.1f} s)")
+    out.write_text("report.txt", "\n".join(report) + "\n")
+    return status

@@ -28,6 +28,9 @@ from localizer.errors import LocalizerError
 from localizer.io.records import LaserLayout, Odometry, Record, Scan
 
 CM_PER_M = 100.0
+#: Largest reading or odometry coordinate taken as real, metres: beyond it a value is corrupt
+#: (and would overflow float32 arithmetic downstream).
+MAX_VALUE_M = 1e5
 
 
 #: The SICK laser of the CMU Wean Hall robot (:class:`LaserLayout`'s defaults).
@@ -92,11 +95,15 @@ def parse_cmu_line(text: str, laser: LaserLayout = CMU_LASER, source: str = "") 
     if parsed is None:
         return None
     kind, values = parsed
+    if max(abs(v) for v in values[:6 if kind == "L" else 3]) > MAX_VALUE_M * CM_PER_M:
+        raise ValueError(f"a pose coordinate is over {MAX_VALUE_M:g} m")
     if kind == "O":
         return Odometry(stamp=values[3], pose=_pose_m(values[:3]), source=source)
     ranges = np.array(values[6:-1]) / CM_PER_M
     if np.any(ranges < 0):
         raise ValueError("a range is negative")
+    if np.any(ranges > MAX_VALUE_M):
+        raise ValueError(f"a range is over {MAX_VALUE_M:g} m ({ranges.max() * CM_PER_M:g} cm): not a laser reading")
     return laser.scan(values[-1], ranges, _pose_m(values[:3]), source)
 
 

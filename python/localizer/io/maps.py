@@ -7,6 +7,8 @@ images (formats and conventions in DESIGN.md, "Map files").
 from __future__ import annotations
 
 import gzip
+import struct
+import zlib
 import warnings
 from pathlib import Path
 from typing import Any
@@ -22,6 +24,13 @@ from localizer.errors import LocalizerError
 DEFAULT_OCCUPIED_THRESH = 0.65
 DEFAULT_FREE_THRESH = 0.196
 IMAGE_SUFFIXES = (".png", ".pgm", ".ppm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff")
+#: Largest image read, pixels (the 10976 x 10976 gigantic_map is 1.2e8): a header announcing more
+#: is refused before any pixel is decoded.
+MAX_PIXELS = 4 * 10**8
+#: Largest cell, metres, and largest distance of an origin from 0: beyond them no laser or plot
+#: makes sense and floats lose the cell size.
+MAX_RESOLUTION = 1000.0
+MAX_ORIGIN = 1e7
 
 
 def classify(occupancy: np.ndarray, occupied_thresh: float, free_thresh: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -109,12 +118,17 @@ def load_map(
         "free_thresh": free_thresh if free_thresh is not None else info.get("free_thresh", DEFAULT_FREE_THRESH),
     }
     res = _number(info["resolution"], "resolution", path)
-    if not res > 0:
-        raise LocalizerError(f"{path}: resolution must be > 0 metres per cell, got {res}")
+    if not 0 < res <= MAX_RESOLUTION:
+        raise LocalizerError(f"{path}: resolution must be > 0 and at most {MAX_RESOLUTION:g} metres per cell, got {res:g}")
     map_origin = _pose(info["origin"], path)
-    occupied, free, unknown = classify(
-        occupancy, _number(info["occupied_thresh"], "occupied_thresh", path), _number(info["free_thresh"], "free_thresh", path)
-    )
+    if max(abs(map_origin[0]), abs(map_origin[1])) > MAX_ORIGIN:
+        raise LocalizerError(f"{path}: origin {map_origin[:2]} is over {MAX_ORIGIN:g} m from 0: metres expected")
+    try:
+        occupied, free, unknown = classify(
+            occupancy, _number(info["occupied_thresh"], "occupied_thresh", path), _number(info["free_thresh"], "free_thresh", path)
+        )
+    except LocalizerError as error:
+        raise LocalizerError(f"{path}: {error}") from None
     return Map(occupied, free, unknown, res, map_origin, unknown_blocks)
 
 
@@ -123,7 +137,7 @@ def _number(value: Any, name: str, path: Path) -> float:
         raise LocalizerError(f"{path}: {name} must be a number, got {value!r}")
     try:
         number = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise LocalizerError(f"{path}: {name} must be a number, got {value!r}") from None
     if not np.isfinite(number):
         raise LocalizerError(f"{path}: {name} must be finite, got {value!r}")
@@ -140,9 +154,14 @@ def _pose(value: Any, path: Path) -> tuple[float, float, float]:
 def _read_ros_yaml(path: Path) -> dict[str, Any]:
     """The fields of a map_server YAML file, image as a path resolved against the YAML's folder."""
     try:
-        info = yaml.safe_load(path.read_text())
+        info = yaml.safe_load(_yaml_text(path))
     except yaml.YAMLError as error:
-        raise LocalizerError(f"{path}: malformed YAML: {error}") from None
+        mark = getattr(error, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise LocalizerError(f"{where}: malformed YAML: {problem}") from None
+    except RecursionError:
+        raise LocalizerError(f"{path}: malformed YAML: nested too deeply") from None
     if not isinstance(info, dict):
         raise LocalizerError(f"{path}: expected a YAML mapping with image, resolution, origin")
     missing = [key for key in ("image", "resolution", "origin") if key not in info]
@@ -160,6 +179,34 @@ def _read_ros_yaml(path: Path) -> dict[str, Any]:
     return {**info, "image": image, "negate": bool(negate)}
 
 
+def _yaml_text(path: Path) -> str:
+    """A YAML file's text: UTF-8 (or UTF-16 / UTF-32 with a byte-order mark, as YAML allows).
+
+    Raises
+    ------
+    LocalizerError
+        Naming the line of the first byte that is not UTF-8 (a Latin-1 file, say).
+    """
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise LocalizerError(f"{path}: cannot read: {error.strerror or error}") from None
+    for bom, codec in ((b"\xff\xfe\x00\x00", "utf-32"), (b"\x00\x00\xfe\xff", "utf-32"), (b"\xff\xfe", "utf-16"),
+                       (b"\xfe\xff", "utf-16"), (b"\xef\xbb\xbf", "utf-8-sig")):
+        if data.startswith(bom):
+            break
+    else:
+        codec = "utf-8"
+    try:
+        return data.decode(codec)
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        raise LocalizerError(
+            f"{path}:{line}: not {codec.upper().removesuffix('-SIG')} text (byte 0x{data[error.start]:02x}): "
+            "save the file as UTF-8"
+        ) from None
+
+
 def _image_occupancy(path: Path, negate: bool) -> np.ndarray:
     """Occupancy probability (H, W) of an image map, row 0 at the bottom (smallest y).
 
@@ -170,14 +217,47 @@ def _image_occupancy(path: Path, negate: bool) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # large maps are expected
             with Image.open(path) as image:
-                mode = image.mode if image.mode in ("L", "LA", "RGB", "RGBA") else ("RGBA" if image.mode == "P" else "L")
-                pixels = np.asarray(image.convert(mode))
-    except OSError as error:
-        raise LocalizerError(f"{path}: cannot read image: {error}") from None
+                width, height = image.size
+                if width * height > MAX_PIXELS:
+                    raise LocalizerError(f"{path}: the image is {width} x {height} pixels, over the {MAX_PIXELS:.0e} "
+                                         "pixels a map may have (a corrupt header?)")
+                grey = _grey(image, path)
+    except LocalizerError:
+        raise
+    except Image.DecompressionBombError as error:
+        raise LocalizerError(f"{path}: image too large: {error}") from None
+    except (OSError, ValueError, SyntaxError, EOFError, IndexError, TypeError, struct.error, MemoryError) as error:
+        # Pillow's plugins report corrupt files with any of these (a PGM with maxval 0 or a
+        # non-number: ValueError); the message is theirs.
+        raise LocalizerError(f"{path}: cannot read image: {str(error).splitlines()[0] if str(error) else type(error).__name__}") from None
+    occupancy = grey if negate else np.float32(1) - grey
+    return np.flipud(occupancy)
+
+
+def _grey(image: Image.Image, path: Path) -> np.ndarray:
+    """An image's brightness in [0, 1], (H, W) float32: colour averaged, alpha dropped, 16-bit
+    and float images scaled by their own range (a float TIFF of 0..1 stays 0..1)."""
+    if image.mode in ("F", "I", "I;16", "I;16B", "I;16L", "I;16N"):
+        values = np.asarray(image, dtype=np.float32)
+        if not np.all(np.isfinite(values)):
+            raise LocalizerError(f"{path}: the image has non-finite pixel values")
+        top = float(values.max()) if values.size else 0.0
+        if image.mode == "F" and top <= 1.0:
+            scale = 1.0
+        elif top <= 255 and not image.mode.startswith("I;16"):
+            scale = 255.0
+        elif top <= 65535:
+            scale = 65535.0
+        else:
+            raise LocalizerError(f"{path}: pixel values up to {top:g}: expected 0..1, 0..255 or 0..65535")
+        if float(values.min()) < 0:
+            raise LocalizerError(f"{path}: negative pixel values: expected 0..1, 0..255 or 0..65535")
+        return values / np.float32(scale)
+    mode = image.mode if image.mode in ("L", "LA", "RGB", "RGBA") else ("RGBA" if image.mode == "P" else "L")
+    pixels = np.asarray(image.convert(mode))
     colour_channels = {"L": 0, "LA": 1, "RGB": 3, "RGBA": 3}[mode]  # alpha dropped
     grey = pixels[..., :colour_channels].mean(axis=2, dtype=np.float32) if colour_channels else pixels.astype(np.float32)
-    occupancy = grey / np.float32(255) if negate else (np.float32(255) - grey) / np.float32(255)
-    return np.flipud(occupancy)
+    return grey / np.float32(255)
 
 
 def _read_cmu_dat(path: Path) -> tuple[np.ndarray, float]:
@@ -191,8 +271,8 @@ def _read_cmu_dat(path: Path) -> tuple[np.ndarray, float]:
         opener = gzip.open if path.name.lower().endswith(".gz") else open
         with opener(path, "rt") as stream:
             lines = stream.read().splitlines()
-    except (OSError, EOFError, UnicodeDecodeError) as error:
-        raise LocalizerError(f"{path}: cannot read: {error}") from None
+    except (OSError, EOFError, UnicodeDecodeError, zlib.error) as error:
+        raise LocalizerError(f"{path}: cannot read: {str(error).splitlines()[0] if str(error) else type(error).__name__}") from None
     header: dict[str, tuple[int, str]] = {}  # key -> (line number, value)
     start = None
     for number, line in enumerate(lines, start=1):
@@ -216,6 +296,8 @@ def _read_cmu_dat(path: Path) -> tuple[np.ndarray, float]:
         raise LocalizerError(f"{path}: header has no robot_specifications->resolution")
     res_line, res_text = header["resolution"]
     res_cm = _number(res_text, f"line {res_line}: resolution", path)
+    if not res_cm > 0:
+        raise LocalizerError(f"{path}:{res_line}: resolution must be > 0 cm, got {res_text}")
     # Some beesoft writers swap global_mapsize_x and _y, so each may match either data size.
     data_sizes_cm = np.array([size_x, size_y]) * res_cm
     for key in ("global_mapsize_x", "global_mapsize_y"):
@@ -235,8 +317,14 @@ def _read_cmu_dat(path: Path) -> tuple[np.ndarray, float]:
             raise LocalizerError(f"{path}:{number}: expected {size_y} values (header line {start}), got {len(values)}")
     try:
         free_probability = np.array(rows, dtype=float)
-    except ValueError as error:
-        raise LocalizerError(f"{path}: non-numeric map value: {error}") from None
+    except ValueError:
+        for number, values in enumerate(rows, start=start + 1):
+            for value in values:
+                try:
+                    float(value)
+                except ValueError:
+                    raise LocalizerError(f"{path}:{number}: map value {value[:20]!r} is not a number") from None
+        raise LocalizerError(f"{path}: a map value is not a number") from None
     if np.any(free_probability > 1.0) or not np.all(np.isfinite(free_probability)):
         bad = int(np.argwhere(~(free_probability <= 1.0))[0, 0])
         raise LocalizerError(f"{path}:{start + 1 + bad}: map values must be -1 or in [0, 1]")
