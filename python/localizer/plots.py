@@ -224,7 +224,9 @@ def plot_run(
         particles, weights = particles[chosen], weights[chosen]
     if estimate is None and len(trajectory):
         estimate = trajectory[-1]
-    entries = 2 + (truth is not None) + bool(lost) + (scan_points is not None) + (estimate is not None)
+    start = len(trajectory) if converged_from is None else max(0, converged_from)
+    entries = (1 + (start > 0) + (start < len(trajectory)) + (truth is not None) + bool(lost) + (scan_points is not None)
+               + (estimate is not None))
     fig, ax = map_figure(map, entries)
     try:
         order = np.argsort(weights, kind="stable")
@@ -235,7 +237,6 @@ def plot_run(
         if truth is not None:
             truth = np.asarray(truth, dtype=float).reshape(-1, 3)
             ax.plot(truth[:, 0], truth[:, 1], "-", color="tab:purple", lw=3, alpha=0.35, zorder=3, label="ground truth")
-        start = len(trajectory) if converged_from is None else max(0, converged_from)
         if start > 0:
             before = trajectory[: start + 1]
             ax.plot(before[:, 0], before[:, 1], ":", color="tab:green", lw=0.8, alpha=0.5, zorder=3,

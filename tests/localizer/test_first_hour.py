@@ -109,3 +109,19 @@ def test_readme_python_blocks_run(monkeypatch: pytest.MonkeyPatch) -> None:
     finally:
         if not existed:
             written.unlink(missing_ok=True)
+
+
+def test_animation_writes_mp4_without_a_system_ffmpeg(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from drives import room_map
+
+    from localizer.animation import Frame, ReplayRecorder
+
+    monkeypatch.setenv("PATH", str(tmp_path))  # no ffmpeg on the PATH: imageio-ffmpeg's binary is used
+    recorder = ReplayRecorder()
+    for k in range(5):
+        pose = np.array([1.0 + 0.2 * k, 3.0, 0.1])
+        recorder.frames.append(Frame(0.1 * k, pose, np.tile(pose[:2], (10, 1)).astype(np.float32),
+                                     np.zeros((0, 2), dtype=np.float32)))
+    video = recorder.save(tmp_path / "replay.mp4", room_map(), dpi=40)
+    assert video == tmp_path / "replay.mp4" and video.read_bytes()[4:8] == b"ftyp"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["replay.mp4"]

@@ -59,3 +59,66 @@ def test_plot_run_writes_png(tmp_path: Path) -> None:
     image = np.asarray(Image.open(path))
     assert image.shape[0] > 500 and image.shape[1] > 500
     assert len(np.unique(image.reshape(-1, image.shape[2]), axis=0)) > 10  # something was drawn
+
+
+def _run_picture(tmp_path: Path, size: tuple[int, int]) -> tuple[Map, np.ndarray, Path]:
+    """A walled map of ``size`` cells at 0.1 m and a run picture of a path across it (no title)."""
+    occupied = np.zeros(size, dtype=bool)
+    occupied[[0, -1], :] = True
+    occupied[:, [0, -1]] = True
+    map = Map.from_occupancy(occupied, 0.1, (0.0, 0.0, 0.0))
+    h, w = size
+    trajectory = np.column_stack([np.linspace(1, w * 0.1 - 1, 40), np.linspace(1, h * 0.1 - 1, 40), np.zeros(40)])
+    particles = np.tile(trajectory[-1], (50, 1))
+    path = plot_run(tmp_path / "run.png", map, trajectory, particles, truth=trajectory + [0.0, 0.3, 0.0],
+                    converged_from=5, lost=[(10, 15)], weights=np.linspace(0, 1, 50))
+    return map, trajectory, path
+
+
+@pytest.mark.parametrize("size", [(50, 200), (200, 50), (100, 100)])
+def test_the_run_picture_has_the_map_aspect_and_the_path_where_its_poses_are(tmp_path: Path, size) -> None:
+    from localizer.plots import _FRAME_MARGIN, map_figure
+
+    map, trajectory, path = _run_picture(tmp_path, size)
+    image = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    # The map panel: the figure the picture was drawn in, rebuilt (same layout, no title).
+    fig, ax = map_figure(map, 6)  # the six legend entries of the picture
+    try:
+        fig.canvas.draw()
+        box = ax.get_window_extent()
+        xmin, xmax, ymin, ymax = known_extent(map)
+        data_aspect = (ymax - ymin + 2 * _FRAME_MARGIN) / (xmax - xmin + 2 * _FRAME_MARGIN)
+        assert box.height / box.width == pytest.approx(data_aspect, rel=0.02)  # no empty bands
+        assert np.allclose(image.shape[:2], (fig.bbox.height, fig.bbox.width), atol=1)
+        # The legend is below the map panel: the band under the panel holds drawn (non-white) text.
+        below = image[int(image.shape[0] - box.y0) + 40:, :]
+        assert (below.sum(axis=2) < 600).any()
+        green = (image[..., 1] > 100) & (image[..., 0] < 80) & (image[..., 2] < 80)
+        for x, y, _ in trajectory[20:40:5]:  # after the lost stretch: the green estimate line
+            px, py = ax.transData.transform((x, y))
+            row, col = int(round(image.shape[0] - py)), int(round(px))
+            assert green[row - 3: row + 4, col - 3: col + 4].any(), (x, y)
+    finally:
+        plt.close(fig)
+
+
+def test_every_marker_is_in_the_legend(tmp_path: Path) -> None:
+    import matplotlib.pyplot as plt_module
+
+    from localizer import plots
+
+    captured = {}
+    original = plots.legend_below
+
+    def spy(fig, ax, extra=None):
+        captured["labels"] = ax.get_legend_handles_labels()[1] + [h.get_label() for h in extra or []]
+        original(fig, ax, extra)
+
+    plots.legend_below = spy
+    try:
+        _run_picture(tmp_path, (50, 80))
+    finally:
+        plots.legend_below = original
+        plt_module.close("all")
+    assert set(captured["labels"]) == {"particles (darker: heavier)", "ground truth", "estimate before convergence",
+                                       "estimate", "estimate while lost", "final estimate"}
