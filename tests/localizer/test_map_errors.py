@@ -20,7 +20,7 @@ from localizer.io.maps import load_map
     [
         ("maxval0.pgm", b"P5 4 4 0\n" + bytes(16), "maxval"),
         ("maxval70000.pgm", b"P5 4 4 70000\n" + bytes(32), "maxval"),
-        ("bomb.pgm", b"P5 200000 200000 255\n" + bytes(100), "too large"),
+        ("bomb.pgm", b"P5 200000 200000 255\n" + bytes(100), "image too large"),
         ("text.pgm", b"P2 2 2 255\n1 2 x 4\n", "cannot read image"),
         ("empty.png", b"", "cannot read image"),
     ],
@@ -96,3 +96,10 @@ def test_a_huge_range_is_a_malformed_line(tmp_path: Path) -> None:
     (tmp_path / "big.log").write_text("".join(lines))
     with pytest.raises(LocalizerError, match=rf"big\.log:{first_scan + 1}: malformed log line: a range is over"):
         list(read_cmu_log(tmp_path / "big.log"))
+
+
+def test_a_huge_header_is_refused_even_when_pillow_allows_any_size(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", None)  # as rangelib.bench sets it for the scale maps
+    (tmp_path / "bomb.pgm").write_bytes(b"P5 200000 200000 255\n" + bytes(100))
+    with pytest.raises(LocalizerError, match=r"bomb\.pgm: image too large: 200000 x 200000 pixels"):
+        load_map(tmp_path / "bomb.pgm", resolution=0.1)

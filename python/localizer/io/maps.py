@@ -219,7 +219,7 @@ def _image_occupancy(path: Path, negate: bool) -> np.ndarray:
             with Image.open(path) as image:
                 width, height = image.size
                 if width * height > MAX_PIXELS:
-                    raise LocalizerError(f"{path}: the image is {width} x {height} pixels, over the {MAX_PIXELS:.0e} "
+                    raise LocalizerError(f"{path}: image too large: {width} x {height} pixels, over the {MAX_PIXELS:.0e} "
                                          "pixels a map may have (a corrupt header?)")
                 grey = _grey(image, path)
     except LocalizerError:
