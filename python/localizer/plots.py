@@ -141,6 +141,7 @@ def map_figure(map: Map, legend_entries: int, *, dpi: int = 110) -> tuple[plt.Fi
     ax = fig.add_axes((left / fig_w, bottom / fig_h, panel_w / fig_w, panel_h / fig_h))
     draw_map(ax, map)
     fig._legend_columns = columns  # type: ignore[attr-defined]
+    fig._legend_top = (rows * _LEGEND_ROW + 0.1) / fig_h  # type: ignore[attr-defined]
     return fig, ax
 
 
@@ -151,8 +152,8 @@ def legend_below(fig: plt.Figure, ax: Axes, extra: list | None = None) -> None:
         handles.append(handle)
         labels.append(handle.get_label())
     if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=getattr(fig, "_legend_columns", 3), frameon=False,
-                   markerscale=3.0, bbox_to_anchor=(0.5, 0.0))
+        fig.legend(handles, labels, loc="upper center", ncol=getattr(fig, "_legend_columns", 3), frameon=False,
+                   markerscale=3.0, bbox_to_anchor=(0.5, getattr(fig, "_legend_top", 0.1)))
 
 
 def _pose_handle(colour: str, label: str) -> Line2D:
@@ -293,7 +294,7 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
             draw_map(ax, map)
             ax.plot(evaluation.truth[:, 0], evaluation.truth[:, 1], "-", color="tab:green", lw=4, alpha=0.4, label="ground truth")
             ax.plot(evaluation.estimate[:, 0], evaluation.estimate[:, 1], "-", color="tab:red", lw=0.8, label="estimate")
-            ax.legend(loc="upper right")
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, frameon=False)  # below, off the map
         column = 1 if map is not None else 0
         ax_pos = fig.add_subplot(grid[0, column])
         ax_head = fig.add_subplot(grid[1, column], sharex=ax_pos)
