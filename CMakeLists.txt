@@ -24,9 +24,12 @@ add_library(rangelib STATIC
   cpp/src/cddt.cpp
   cpp/src/giant_lut.cpp
   cpp/src/structure_file.cpp
+  cpp/src/mapping.cpp
 )
 # Its loop of std::floor vectorizes only without -ftrapping-math (see the file).
 set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# Its cells and values match the numpy reference only without fused multiply-adds.
+set_source_files_properties(cpp/src/mapping.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(rangelib PUBLIC cpp/include)
 target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_options(rangelib PUBLIC -O3 -Wall -Wextra -Wpedantic)
@@ -45,6 +48,7 @@ if(RANGELIB_PYTHON)
     cpp/bindings/exact_methods.cpp
     cpp/bindings/cddt.cpp
     cpp/bindings/giant_lut.cpp
+    cpp/bindings/mapping.cpp
   )
   target_link_libraries(_rangelib PRIVATE rangelib)
   install(TARGETS _rangelib DESTINATION rangelib)

@@ -10,5 +10,6 @@ void bind_sensor_table(pybind11::module_& m);   // SensorTable
 void bind_exact_methods(pybind11::module_& m);  // Bresenham, RayMarching
 void bind_cddt(pybind11::module_& m);           // CDDT
 void bind_giant_lut(pybind11::module_& m);      // GiantLUT
+void bind_mapping(pybind11::module_& m);        // LogOddsGrid
 
 }  // namespace rangelib::bindings

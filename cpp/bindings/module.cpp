@@ -23,4 +23,5 @@ PYBIND11_MODULE(_rangelib, m) {
   bind_exact_methods(m);
   bind_cddt(m);
   bind_giant_lut(m);
+  bind_mapping(m);
 }

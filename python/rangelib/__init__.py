@@ -9,10 +9,11 @@ from rangelib._rangelib import (
     CDDT,
     Bresenham,
     GiantLUT,
+    LogOddsGrid,
     OccupancyGrid,
     RayMarching,
     SensorTable,
     hardware_threads,
 )
 
-__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "hardware_threads"]
+__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "LogOddsGrid", "hardware_threads"]

@@ -106,3 +106,38 @@ class GiantLUT(_Method):
     def save(self, path: _Path) -> None: ...
     @staticmethod
     def load(path: _Path, grid: OccupancyGrid, max_bytes: int = 4294967296) -> GiantLUT: ...
+
+class LogOddsGrid:
+    def __init__(
+        self,
+        shape: Sequence[int],
+        resolution: float,
+        origin: Sequence[float] = [0.0, 0.0, 0.0],
+        *,
+        l_occ: float = 0.8472978603872037,
+        l_free: float = -0.4054651081081643,
+        l_0: float = 0.0,
+        l_min: float = -2.0,
+        l_max: float = 3.5,
+        alpha: float = 0.0,
+        clear_range: float = 0.0,
+    ) -> None: ...
+    @property
+    def shape(self) -> tuple[int, int]: ...
+    @property
+    def resolution(self) -> float: ...
+    @property
+    def origin(self) -> tuple[float, float, float]: ...
+    @property
+    def params(self) -> dict[str, float]: ...
+    @property
+    def logodds(self) -> npt.NDArray[np.float32]: ...
+    def integrate(
+        self,
+        poses: npt.ArrayLike,
+        angles: npt.ArrayLike,
+        ranges: npt.ArrayLike,
+        max_range: float,
+        *,
+        threads: int = 0,
+    ) -> None: ...
