@@ -13,7 +13,7 @@ from pathlib import Path
 import localizer
 
 PACKAGE = Path(localizer.__file__).parent
-LAYERS = {"errors": 0, "core": 1, "io": 2, "sim": 3, "eval": 3}
+LAYERS = {"errors": 0, "core": 1, "io": 2, "sim": 3, "eval": 3, "mapping": 3}
 APPLICATION = 4
 
 

@@ -1,0 +1,170 @@
+"""``localizer map``: an occupancy-grid map from a log's scans at known poses.
+
+The poses come from a TUM trajectory in the map frame (a localized run's ``trajectory.tum``, a
+simulator's ``ground_truth.tum``), matched to the scans by stamp. Writes to the output directory
+``map.yaml`` + ``map.pgm`` (map_server's trinary image: occupied, free, unknown), ``occupancy.png``
+(the cells' probabilities, black occupied) and ``summary.json``.
+
+The scans are read by :func:`open_records`, the one place that knows the input formats: any
+reader of records (a ROS bag's too) plugs in there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from localizer.errors import LocalizerError
+from localizer.io.cmu_log import read_cmu_log
+from localizer.io.map_writer import save_map, save_occupancy_image
+from localizer.io.records import LaserLayout, Record
+from localizer.io.trajectory import read_tum
+from localizer.mapping import MapBuilder, MappingConfig, PosedScans, build_map, match_scans
+from localizer.run_config import RunConfig, load_config
+
+
+def add_mapping_flags(parser: argparse.ArgumentParser) -> None:
+    """The flags of the mapping parameters (shared with ``localizer refine``)."""
+    defaults = MappingConfig()
+    parser.add_argument("--resolution", type=float, help=f"cell size, metres (default {defaults.resolution})")
+    parser.add_argument("--alpha", type=float, help="thickness past a reading marked occupied, metres (default 0: the hit cell)")
+    parser.add_argument("--clear-range", type=float,
+                        help="a beam that hits nothing clears this far, metres (default 0: not at all)")
+    parser.add_argument("--threads", type=int, help="threads (0 = all cores)")
+
+
+def mapping_config(args: argparse.Namespace, resolution: float | None = None) -> MappingConfig:
+    """The mapping parameters from the flags (``resolution`` when ``--resolution`` is not given)."""
+    flags = {"resolution": args.resolution if args.resolution is not None else resolution, "alpha": args.alpha,
+             "clear_range": args.clear_range, "threads": args.threads}
+    return MappingConfig.from_dict({k: v for k, v in flags.items() if v is not None}, "flags")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "map",
+        help="build an occupancy-grid map from scans at known poses",
+        description="Integrate the scans of LOG at the map-frame poses of TRAJECTORY (matched by stamp) into a "
+        "log-odds occupancy grid and write it as a map_server map. Several logs, each with its trajectory, "
+        "build one map.",
+    )
+    source = parser.add_mutually_exclusive_group(required=True)  # a --bag joins --log here
+    source.add_argument("--log", type=Path, nargs="+", help="CMU log(s) (robotdata*.log[.gz])")
+    parser.add_argument("--trajectory", required=True, type=Path, nargs="+",
+                        help="TUM trajectory of each log, map frame (trajectory.tum of a run, ground_truth.tum of a simulation)")
+    parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
+    parser.add_argument("--extent", nargs="+", default=["auto"], metavar="auto|X0 Y0 X1 Y1",
+                        help="the map's rectangle, metres: 'auto' (the scans' hits and a margin) or four numbers")
+    parser.add_argument("--start", type=float, nargs="+",
+                        help="per log: leave out the scans before this stamp, seconds (default: the run's "
+                        "converged_time when a summary.json sits beside the trajectory)")
+    parser.add_argument("--all-scans", action="store_true", help="use every scan, converged or not")
+    parser.add_argument("--config", type=Path, help="configuration file: its laser section describes the CMU laser")
+    add_mapping_flags(parser)
+    parser.set_defaults(func=run)
+
+
+def parse_extent(values: list[str]) -> tuple[float, float, float, float] | None:
+    """``['auto']`` -> None; four numbers -> ``(x0, y0, x1, y1)``."""
+    if values == ["auto"]:
+        return None
+    try:
+        numbers = [float(v) for v in values]
+    except ValueError:
+        numbers = []
+    if len(numbers) != 4:
+        raise LocalizerError(f"--extent takes 'auto' or four numbers X0 Y0 X1 Y1, got {' '.join(values)}")
+    x0, y0, x1, y1 = numbers
+    return x0, y0, x1, y1
+
+
+@contextlib.contextmanager
+def open_records(log: Path, laser: LaserLayout) -> Iterator[Iterator[Record]]:
+    """The records of an input file; a reader of another format (a ROS bag) is one branch more."""
+    if not log.is_file():
+        raise LocalizerError(f"--log {log}: no such file")
+    with read_cmu_log(log, laser=laser) as reader:
+        yield reader
+
+
+def converged_time(trajectory: Path) -> float | None:
+    """The ``converged_time`` of the run whose ``summary.json`` sits beside ``trajectory``, if any."""
+    summary = trajectory.parent / "summary.json"
+    try:
+        value = json.loads(summary.read_text()).get("converged_time")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return float(value) if isinstance(value, (int, float)) else None
+
+
+def posed_scans(args: argparse.Namespace, laser: LaserLayout) -> PosedScans:
+    """The scans of every log at their trajectory's poses."""
+    if len(args.trajectory) != len(args.log):
+        raise LocalizerError(f"give one --trajectory per --log: {len(args.log)} log(s), {len(args.trajectory)} trajectories")
+    starts = args.start or [None] * len(args.log)
+    if len(starts) != len(args.log):
+        raise LocalizerError(f"give one --start per --log: {len(args.log)} log(s), {len(starts)} stamps")
+    posed = None
+    for log, trajectory, start in zip(args.log, args.trajectory, starts):
+        if start is None and not args.all_scans:
+            start = converged_time(trajectory)
+        times, poses = read_tum(trajectory)
+        with open_records(log, laser) as records:
+            found = match_scans(records, times, poses, start=start, source=str(trajectory))
+        posed = found if posed is None else posed + found
+    assert posed is not None
+    return posed
+
+
+def write_outputs(out: Path, builder: MapBuilder, summary: dict) -> list[str]:
+    """map.yaml, map.pgm, occupancy.png and summary.json in ``out``; the names written."""
+    map = builder.to_map()
+    save_map(map, out / "map.yaml")
+    save_occupancy_image(out / "occupancy.png", builder.occupancy())
+    seen = builder.seen()
+    summary = {
+        **summary,
+        "shape": list(map.shape),
+        "resolution": map.resolution,
+        "origin": list(map.origin),
+        "cells_seen": int(seen.sum()),
+        "cells_occupied": int(map.occupied.sum()),
+        "cells_free": int(map.free.sum()),
+        "parameters": builder.config.to_dict(),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return ["map.yaml", "map.pgm", "occupancy.png", "summary.json"]
+
+
+def run(args: argparse.Namespace) -> int:
+    config = mapping_config(args)
+    extent = parse_extent(args.extent)
+    laser = (load_config(args.config) if args.config is not None else RunConfig()).laser
+    posed = posed_scans(args, laser)
+    started = time.perf_counter()
+    builder = build_map(posed, config, extent)
+    seconds = time.perf_counter() - started
+    beams = sum(len(s.ranges) for s in posed.scans)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise LocalizerError(f"--out {args.out}: cannot create: {error.strerror or error}") from None
+    written = write_outputs(args.out, builder, {
+        "logs": [str(p) for p in args.log],
+        "trajectories": [str(p) for p in args.trajectory],
+        "scans_used": len(posed),
+        "scans_offered": posed.total,
+        "mapping_seconds": seconds,
+    })
+    h, w = builder.logodds.shape
+    print(f"mapped {len(posed)} of {posed.total} scans ({beams} beams, {beams / max(seconds, 1e-9) / 1e6:.1f} M beams/s) "
+          f"into {h} x {w} cells of {config.resolution:g} m; wrote {', '.join(written)} in {args.out}", file=sys.stdout)
+    if len(posed) < posed.total:
+        print(f"localizer map: {posed.total - len(posed)} scan(s) without a pose (or before --start) left out", file=sys.stderr)
+    return 0
+
