@@ -35,13 +35,15 @@ def add_mapping_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--alpha", type=float, help="thickness past a reading marked occupied, metres (default 0: the hit cell)")
     parser.add_argument("--clear-range", type=float,
                         help="a beam that hits nothing clears this far, metres (default 0: not at all)")
+    parser.add_argument("--l-occ", type=float, help=f"log-odds of a hit cell (default {defaults.l_occ:.3f}: p 0.7)")
+    parser.add_argument("--l-free", type=float, help=f"log-odds of a cell passed (default {defaults.l_free:.3f}: p 0.4)")
     parser.add_argument("--threads", type=int, help="threads (0 = all cores)")
 
 
 def mapping_config(args: argparse.Namespace, resolution: float | None = None) -> MappingConfig:
     """The mapping parameters from the flags (``resolution`` when ``--resolution`` is not given)."""
     flags = {"resolution": args.resolution if args.resolution is not None else resolution, "alpha": args.alpha,
-             "clear_range": args.clear_range, "threads": args.threads}
+             "clear_range": args.clear_range, "l_occ": args.l_occ, "l_free": args.l_free, "threads": args.threads}
     return MappingConfig.from_dict({k: v for k, v in flags.items() if v is not None}, "flags")
 
 

@@ -2,7 +2,9 @@
 
 Round 0 localizes each log on ``--map``; round ``k >= 1`` builds a map from the scans of every
 log at the estimates of round ``k - 1`` (the scans whose estimate passed the convergence test at
-that scan: before it, a global localization's estimate is a guess) and localizes the logs on it.
+that scan: before it, a global localization's estimate is a guess) and localizes the logs on it,
+globally, or with ``--track`` from the previous round's first converged estimate on (a map of part
+of a building can hold places that look alike which the whole building told apart).
 Each round reports the fit of the scans to its map at its estimates: the median reading minus
 cast range and the share of beams within 20 cm (:class:`~localizer.eval.scan_fit.ScanFit`).
 
@@ -47,6 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--extent", nargs="+", default=["map"], metavar="map|auto|X0 Y0 X1 Y1",
                         help="the new maps' rectangle, metres: 'map' (the starting map's, when it is not rotated), "
                         "'auto' (the scans' hits) or four numbers")
+    parser.add_argument("--track", action="store_true",
+                        help="from round 1 on, track from the previous round's first converged estimate instead of "
+                        "localizing globally (the scans before it left out): for maps of part of a building")
     parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`)")
     parser.add_argument("--particles", type=int, help="number of particles")
     parser.add_argument("--seed", type=int, help="random seed")
@@ -109,15 +114,22 @@ def run(args: argparse.Namespace) -> int:
     extent = extent_of(args.extent, map)
     threads = config.filter.ray_casting.threads
     rounds = []
+    starts: dict[Path, tuple[int, np.ndarray]] = {}  # log -> (first record, pose there) of --track
     for k in range(args.rounds + 1):
         out = args.out / f"round{k}"
         out.mkdir(parents=True, exist_ok=True)
         figures, posed = {}, None
-        for log, stream in records.items():
+        for log, all_records in records.items():
             name = log.name.split(".")[0]
-            result = replay(map, stream, config.filter, tum_path=out / f"{name}.tum", convergence=config.convergence,
-                            source=str(log))
+            first, initial = starts.get(log, (0, None))
+            stream = all_records[first:]
+            result = replay(map, stream, config.filter, initial_pose=initial, tum_path=out / f"{name}.tum",
+                            convergence=config.convergence, source=str(log))
             mask = converged_scans(result, config.convergence)
+            if args.track and mask.any():
+                scan_records = [i for i, r in enumerate(stream) if isinstance(r, Scan)]
+                at = int(np.argmax(mask))
+                starts[log] = (first + scan_records[at], result.poses[at])
             figures[name] = {"scans": result.scans, "converged_scan": result.converged_scan,
                              **fit_figures(map, result, mask, threads)}
             print(f"round {k} {name}: {_row(figures[name])}", flush=True)
@@ -134,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
         next_out.mkdir(parents=True, exist_ok=True)
         write_outputs(next_out, builder, {"logs": [str(p) for p in args.log], "built_from_round": k,
                                           "scans_used": len(posed), "scans_offered": posed.total})
-        map = builder.to_map()
+        # Unknown in a map built from these logs means seen too seldom (the cells a robot started
+        # in, say), not outside the building: rays pass it.
+        map = builder.to_map(unknown_blocks=False)
     (args.out / "refine.json").write_text(json.dumps({"rounds": rounds, "mapping": mapping.to_dict()}, indent=2) + "\n")
     print(f"wrote round0..round{args.rounds} and refine.json in {args.out}")
     return 0
