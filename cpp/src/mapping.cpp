@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -47,26 +48,33 @@ LogOddsGrid::LogOddsGrid(int height, int width, double resolution, Pose2 origin,
 }
 
 void LogOddsGrid::window_of(Counts& counts, const double* poses, std::size_t first,
-                            std::size_t last, const double* ranges, std::size_t beams,
-                            double max_range) const {
-  // The farthest a beam of these scans reaches, metres: a hit plus alpha, or the clearing.
-  double reach = params_.clear_range;
-  for (std::size_t i = first * beams; i < last * beams; ++i)
-    if (ranges[i] >= 0 && ranges[i] < max_range) reach = std::max(reach, ranges[i]);
-  reach = (reach + params_.alpha) / resolution() + 2.0;
-  double lo_x = kFarCells * 4, lo_y = lo_x, hi_x = -lo_x, hi_y = -lo_x;
+                            std::size_t last, const double* angles, std::size_t beams,
+                            const double* ranges, double max_range) const {
+  // The bounding box of the beams' segments, from the sensor to the reading plus alpha (or to
+  // the clearing distance): every cell a walk visits touches its segment.
+  double lo_x = std::numeric_limits<double>::infinity(), lo_y = lo_x, hi_x = -lo_x, hi_y = -lo_x;
+  const auto add = [&](double x, double y) {
+    lo_x = std::min(lo_x, x), hi_x = std::max(hi_x, x);
+    lo_y = std::min(lo_y, y), hi_y = std::max(hi_y, y);
+  };
   for (std::size_t s = first; s < last; ++s) {
     const double* pose = poses + 3 * s;
     if (!finite_pose(pose)) continue;
     const Eigen::Vector2d g = frame_.world_to_grid({pose[0], pose[1]});
-    lo_x = std::min(lo_x, g.x()), hi_x = std::max(hi_x, g.x());
-    lo_y = std::min(lo_y, g.y()), hi_y = std::max(hi_y, g.y());
+    add(g.x(), g.y());
+    for (std::size_t k = 0; k < beams; ++k) {
+      const double z = ranges[s * beams + k];
+      if (!(z >= 0)) continue;
+      const double reach = (z < max_range ? z + params_.alpha : params_.clear_range) / resolution();
+      const double a = frame_.world_to_grid_angle(pose[2] + angles[k]);
+      add(g.x() + reach * std::cos(a), g.y() + reach * std::sin(a));
+    }
   }
   const auto clip = [](double v, int n) { return int(std::clamp(std::floor(v), 0.0, double(n))); };
-  counts.c0 = clip(lo_x - reach, width());
-  counts.r0 = clip(lo_y - reach, height());
-  counts.cols = std::max(0, clip(hi_x + reach + 1, width()) - counts.c0);
-  counts.rows = std::max(0, clip(hi_y + reach + 1, height()) - counts.r0);
+  counts.c0 = clip(lo_x - 2, width());
+  counts.r0 = clip(lo_y - 2, height());
+  counts.cols = lo_x <= hi_x ? std::max(0, clip(hi_x + 3, width()) - counts.c0) : 0;
+  counts.rows = lo_y <= hi_y ? std::max(0, clip(hi_y + 3, height()) - counts.r0) : 0;
   const std::size_t cells = std::size_t(counts.rows) * counts.cols;
   counts.occupied.assign(cells, 0);
   counts.free.assign(cells, 0);
@@ -128,7 +136,7 @@ void LogOddsGrid::integrate(const double* poses, std::size_t scans, const double
   parallel_for(nblocks, threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t b = begin; b < end; ++b) {
       Counts& counts = blocks_[b];
-      window_of(counts, poses, first(b), first(b + 1), ranges, beams, max_range);
+      window_of(counts, poses, first(b), first(b + 1), angles, beams, ranges, max_range);
       if (counts.rows == 0 || counts.cols == 0) continue;
       for (std::size_t s = first(b); s < first(b + 1); ++s)
         if (finite_pose(poses + 3 * s))

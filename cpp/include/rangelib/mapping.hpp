@@ -72,7 +72,8 @@ class LogOddsGrid {
 
   /// The window of cells the scans [first, last) can reach.
   void window_of(Counts& counts, const double* poses, std::size_t first, std::size_t last,
-                 const double* ranges, std::size_t beams, double max_range) const;
+                 const double* angles, std::size_t beams, const double* ranges,
+                 double max_range) const;
   /// Adds scan `s` (its local number `n` in the block) to the counts.
   void count_scan(Counts& counts, std::uint32_t n, const double* pose, const double* angles,
                   std::size_t beams, const double* ranges, double max_range) const;

@@ -146,9 +146,7 @@ def run(args: argparse.Namespace) -> int:
         next_out.mkdir(parents=True, exist_ok=True)
         write_outputs(next_out, builder, {"logs": [str(p) for p in args.log], "built_from_round": k,
                                           "scans_used": len(posed), "scans_offered": posed.total})
-        # Unknown in a map built from these logs means seen too seldom (the cells a robot started
-        # in, say), not outside the building: rays pass it.
-        map = builder.to_map(unknown_blocks=False)
+        map = builder.to_map()  # rays stop at unknown cells, as in every map the filter loads
     (args.out / "refine.json").write_text(json.dumps({"rounds": rounds, "mapping": mapping.to_dict()}, indent=2) + "\n")
     print(f"wrote round0..round{args.rounds} and refine.json in {args.out}")
     return 0
