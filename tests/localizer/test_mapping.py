@@ -117,11 +117,18 @@ def test_localizer_map_builds_a_map_server_map(tmp_path, capsys):
     assert (out / "occupancy.png").is_file() and (out / "map.pgm").is_file()
     # A fixed extent; and a run's summary.json beside the trajectory leaves out the scans before
     # its convergence.
-    (tmp_path / "sim" / "summary.json").write_text(json.dumps({"converged_time": 5.0}))
+    (tmp_path / "sim" / "summary.json").write_text(json.dumps({"scans": 100, "first_converged_scan": 30}))
     code = main(["map", "--log", str(tmp_path / "sim" / "log.log"), "--trajectory", str(tmp_path / "sim" / "ground_truth.tum"),
                  "--out", str(out), "--extent", "-1", "-1", "11", "7"])
-    assert code == 0 and "mapped 50 of 100 scans" in capsys.readouterr().out
+    assert code == 0 and "mapped 70 of 100 scans" in capsys.readouterr().out
     assert load_map(out / "map.yaml").shape == (160, 240)
+    (tmp_path / "sim" / "summary.json").write_text(json.dumps({"converged_time": 5.0}))
+    assert main(["map", "--log", str(tmp_path / "sim" / "log.log"), "--trajectory", str(tmp_path / "sim" / "ground_truth.tum"),
+                 "--out", str(out)]) == 0
+    assert "mapped 50 of 100 scans" in capsys.readouterr().out
+    assert main(["map", "--log", str(tmp_path / "sim" / "log.log"), "--trajectory", str(tmp_path / "sim" / "ground_truth.tum"),
+                 "--out", str(out), "--all-scans"]) == 0
+    assert "mapped 100 of 100 scans" in capsys.readouterr().out
 
 
 def test_localizer_map_bad_input_is_a_clear_error(tmp_path, capsys):

@@ -19,6 +19,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
+
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import read_cmu_log
 from localizer.io.map_writer import save_map, save_occupancy_image
@@ -63,8 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--extent", nargs="+", default=["auto"], metavar="auto|X0 Y0 X1 Y1",
                         help="the map's rectangle, metres: 'auto' (the scans' hits and a margin) or four numbers")
     parser.add_argument("--start", type=float, nargs="+",
-                        help="per log: leave out the scans before this stamp, seconds (default: the run's "
-                        "converged_time when a summary.json sits beside the trajectory)")
+                        help="per log: leave out the scans before this stamp, seconds (default: when the run first "
+                        "converged, if its summary.json sits beside the trajectory)")
     parser.add_argument("--all-scans", action="store_true", help="use every scan, converged or not")
     parser.add_argument("--config", type=Path, help="configuration file: its laser section describes the CMU laser")
     add_mapping_flags(parser)
@@ -94,13 +96,22 @@ def open_records(log: Path, laser: LaserLayout) -> Iterator[Iterator[Record]]:
         yield reader
 
 
-def converged_time(trajectory: Path) -> float | None:
-    """The ``converged_time`` of the run whose ``summary.json`` sits beside ``trajectory``, if any."""
-    summary = trajectory.parent / "summary.json"
+def converged_time(trajectory: Path, times: np.ndarray) -> float | None:
+    """When the run whose ``summary.json`` sits beside ``trajectory`` first converged, if it says.
+
+    Its ``first_converged_scan`` is a line of the trajectory (one per scan); before it, a global
+    localization's estimates are guesses. A summary of another shape gives its ``converged_time``.
+    """
     try:
-        value = json.loads(summary.read_text()).get("converged_time")
-    except (OSError, ValueError, AttributeError):
+        summary = json.loads((trajectory.parent / "summary.json").read_text())
+    except (OSError, ValueError):
         return None
+    if not isinstance(summary, dict):
+        return None
+    first = summary.get("first_converged_scan")
+    if isinstance(first, int) and summary.get("scans") == len(times) and 0 <= first < len(times):
+        return float(times[first])
+    value = summary.get("converged_time")
     return float(value) if isinstance(value, (int, float)) else None
 
 
@@ -113,9 +124,9 @@ def posed_scans(args: argparse.Namespace, laser: LaserLayout) -> PosedScans:
         raise LocalizerError(f"give one --start per --log: {len(args.log)} log(s), {len(starts)} stamps")
     posed = None
     for log, trajectory, start in zip(args.log, args.trajectory, starts):
-        if start is None and not args.all_scans:
-            start = converged_time(trajectory)
         times, poses = read_tum(trajectory)
+        if start is None and not args.all_scans:
+            start = converged_time(trajectory, times)
         with open_records(log, laser) as records:
             found = match_scans(records, times, poses, start=start, source=str(trajectory))
         posed = found if posed is None else posed + found
