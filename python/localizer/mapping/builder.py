@@ -21,8 +21,8 @@ from localizer.io.records import Scan
 from localizer.mapping.config import MappingConfig
 from localizer.mapping.poses import PosedScans
 
-# A map this many cells or more is refused (4 bytes a cell, and as much again per thread).
-MAX_CELLS = 400_000_000
+# A map this many cells or more is refused: 4 bytes a cell, and 12 more per thread while integrating.
+MAX_CELLS = 100_000_000
 
 
 def _readings(scan: Scan) -> np.ndarray:
