@@ -37,7 +37,8 @@ void integrate(LogOddsGrid& grid, const py::object& poses_obj, const py::object&
 }  // namespace
 
 void bind_mapping(py::module_& m) {
-  py::class_<LogOddsGrid, std::shared_ptr<LogOddsGrid>>(m, "LogOddsGrid", R"(A log-odds occupancy grid built from scans at known poses.
+  py::class_<LogOddsGrid, std::shared_ptr<LogOddsGrid>>(m, "LogOddsGrid",
+                                                        R"(A log-odds occupancy grid built from scans at known poses.
 
 Occupancy-grid mapping of Probabilistic Robotics, Tables 9.1 and 9.2: a beam with reading z
 frees the cells it leaves at a distance <= z and marks occupied the cell holding the reading and

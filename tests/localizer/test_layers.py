@@ -1,8 +1,8 @@
 """The package's layers: core imports nothing above it, io only core, and no import cycles.
 
 Layers, lowest first: ``localizer.errors``; ``core`` (models and the filter); ``io`` (readers and
-writers); ``sim`` and ``eval``; the application (``cli``, ``commands``, ``replay``, ``run_config``,
-``plots``, ``animation``, ``experiments``). A module may import its own layer and those below.
+writers); ``sim``, ``eval`` and ``mapping``; the application (``cli``, ``commands``, ``replay``,
+``run_config``, ``plots``, ``animation``, ``experiments``). A module may import its own layer and those below.
 """
 
 from __future__ import annotations

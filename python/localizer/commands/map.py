@@ -30,10 +30,11 @@ from localizer.mapping import MapBuilder, MappingConfig, PosedScans, build_map, 
 from localizer.run_config import RunConfig, load_config
 
 
-def add_mapping_flags(parser: argparse.ArgumentParser) -> None:
+def add_mapping_flags(parser: argparse.ArgumentParser, resolution_default: str | None = None) -> None:
     """The flags of the mapping parameters (shared with ``localizer refine``)."""
     defaults = MappingConfig()
-    parser.add_argument("--resolution", type=float, help=f"cell size, metres (default {defaults.resolution})")
+    parser.add_argument("--resolution", type=float,
+                        help=f"cell size, metres (default {resolution_default or defaults.resolution})")
     parser.add_argument("--alpha", type=float, help="thickness past a reading marked occupied, metres (default 0: the hit cell)")
     parser.add_argument("--clear-range", type=float,
                         help="a beam that hits nothing clears this far, metres (default 0: not at all)")
@@ -62,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--trajectory", required=True, type=Path, nargs="+",
                         help="TUM trajectory of each log, map frame (trajectory.tum of a run, ground_truth.tum of a simulation)")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
-    parser.add_argument("--extent", nargs="+", default=["auto"], metavar="auto|X0 Y0 X1 Y1",
+    parser.add_argument("--extent", nargs="+", default=["auto"], metavar="EXTENT",
                         help="the map's rectangle, metres: 'auto' (the scans' hits and a margin) or four numbers")
     parser.add_argument("--start", type=float, nargs="+",
                         help="per log: leave out the scans before this stamp, seconds (default: when the run first "

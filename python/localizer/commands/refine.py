@@ -46,7 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--log", required=True, type=Path, nargs="+", help="CMU log(s) (robotdata*.log[.gz])")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
     parser.add_argument("--rounds", type=int, default=2, help="maps built (default 2)")
-    parser.add_argument("--extent", nargs="+", default=["map"], metavar="map|auto|X0 Y0 X1 Y1",
+    parser.add_argument("--extent", nargs="+", default=["map"], metavar="EXTENT",
                         help="the new maps' rectangle, metres: 'map' (the starting map's, when it is not rotated), "
                         "'auto' (the scans' hits) or four numbers")
     parser.add_argument("--track", action="store_true",
@@ -55,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`)")
     parser.add_argument("--particles", type=int, help="number of particles")
     parser.add_argument("--seed", type=int, help="random seed")
-    add_mapping_flags(parser)
+    add_mapping_flags(parser, resolution_default="the starting map's")
     parser.set_defaults(func=run)
 
 

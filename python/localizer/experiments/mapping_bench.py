@@ -23,14 +23,16 @@ from localizer.io.trajectory import read_tum
 from localizer.mapping import MapBuilder, MappingConfig, match_scans, scan_extent
 
 
-def best_of(repeats: int, run) -> float:
-    """The shortest wall time of ``repeats`` calls of ``run()``, seconds."""
-    times = []
+def best_of(repeats: int, run) -> tuple[float, float]:
+    """The shortest wall and process CPU times of ``repeats`` calls of ``run()``, seconds (on a
+    shared machine, the CPU time of one thread is its wall time had it had a core of its own)."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         run()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return min(wall), min(cpu)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,16 +58,17 @@ def main(argv: list[str] | None = None) -> int:
         def batch() -> None:
             MapBuilder(extent, config).grid.integrate(lasers, angles, ranges, first.range_max, threads=threads)
 
-        seconds = best_of(args.repeats, batch)
-        print(f"batch, {threads} thread(s): {seconds:.3f} s, {beams / seconds / 1e6:.2f} M beams/s")
+        seconds, cpu = best_of(args.repeats, batch)
+        print(f"batch, {threads} thread(s): {seconds:.3f} s wall ({cpu:.3f} s CPU), {beams / seconds / 1e6:.2f} M beams/s")
     grid = MapBuilder(extent, config).grid
 
     def scan_by_scan() -> None:
         for i in range(len(ranges)):
             grid.integrate(lasers[i : i + 1], angles, ranges[i : i + 1], first.range_max, threads=1)
 
-    seconds = best_of(args.repeats, scan_by_scan)
-    print(f"scan by scan, 1 thread: {1e6 * seconds / len(ranges):.0f} us a scan, {beams / seconds / 1e6:.2f} M beams/s")
+    seconds, cpu = best_of(args.repeats, scan_by_scan)
+    print(f"scan by scan, 1 thread: {1e6 * seconds / len(ranges):.0f} us a scan wall ({1e6 * cpu / len(ranges):.0f} us CPU), "
+          f"{beams / seconds / 1e6:.2f} M beams/s")
     return 0
 
 
