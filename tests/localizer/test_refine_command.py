@@ -53,5 +53,7 @@ def test_refine_on_wean_brings_the_misfit_near_zero(tmp_path):
     rounds = json.loads((out / "refine.json").read_text())["rounds"]
     before, after = (r["logs"]["robotdata1"] for r in rounds)
     assert before["median_residual_m"] > 0.15  # the Wean map's walls are drawn thick
-    assert abs(after["median_residual_m"]) < 0.05
-    assert after["beam_share_within_20cm"] > before["beam_share_within_20cm"] + 0.1
+    # Within a cell of the map (10 cm): a reading lands anywhere in the cell it hits, the cast
+    # stops at the cell's near edge.
+    assert abs(after["median_residual_m"]) < 0.1
+    assert after["beam_share_within_20cm"] > before["beam_share_within_20cm"] + 0.2
