@@ -32,6 +32,21 @@ DoubleArray vector_array(const py::handle& obj, const char* name) {
   return a;
 }
 
+DoubleArray points_array(const py::handle& obj, const char* name) {
+  DoubleArray a = real_array(obj, name);
+  if (a.ndim() != 2 || a.shape(1) != 2)
+    throw py::value_error(std::string(name) + " must have shape (M, 2) of (x, y), got " + shape_of(a));
+  return a;
+}
+
+py::object weights_output(const py::object& out, py::ssize_t n) {
+  if (out.is_none()) return py::array_t<double>(n);
+  if (!py::isinstance<py::array>(out) ||
+      !py::reinterpret_borrow<py::array>(out).dtype().is(py::dtype::of<double>()))
+    throw py::type_error("out must be a float64 array");
+  return out;
+}
+
 DoubleArray table_array(const py::handle& obj) {
   DoubleArray a = real_array(obj, "table");
   if (a.ndim() != 2 || a.shape(0) != a.shape(1) || a.shape(0) == 0)

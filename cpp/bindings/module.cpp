@@ -23,5 +23,6 @@ PYBIND11_MODULE(_rangelib, m) {
   bind_exact_methods(m);
   bind_cddt(m);
   bind_giant_lut(m);
+  bind_likelihood_field(m);
   bind_mapping(m);
 }

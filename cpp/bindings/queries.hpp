@@ -156,11 +156,7 @@ py::class_<M> bind_queries(py::module_& m, const char* name, const char* doc) {
                                                : nullptr;
              const DoubleArray table = prepared ? DoubleArray() : table_array(table_obj);
              const SensorModelParams params{metres_per_cell, to_pose(sensor_offset), squash, log};
-             py::object o = out.is_none() ? py::object(py::array_t<double>(py::ssize_t(n))) : out;
-             if (!py::isinstance<py::array_t<double>>(o) ||
-                 !py::reinterpret_borrow<py::array>(o).dtype().is(py::dtype::of<double>()))
-               throw py::type_error("out must be a float64 array");
-             return with_output(o, {py::ssize_t(n)}, [&](auto* w) {
+             return with_output(weights_output(out, py::ssize_t(n)), {py::ssize_t(n)}, [&](auto* w) {
                if constexpr (std::is_same_v<std::remove_pointer_t<decltype(w)>, double>) {
                  if (prepared)
                    eval_sensor_model(self, poses.data(), n, angles.data(), k, observed.data(),

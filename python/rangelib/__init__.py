@@ -9,6 +9,7 @@ from rangelib._rangelib import (
     CDDT,
     Bresenham,
     GiantLUT,
+    LikelihoodField,
     LogOddsGrid,
     OccupancyGrid,
     RayMarching,
@@ -16,4 +17,5 @@ from rangelib._rangelib import (
     hardware_threads,
 )
 
-__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "LogOddsGrid", "hardware_threads"]
+__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "LikelihoodField", "LogOddsGrid",
+           "hardware_threads"]

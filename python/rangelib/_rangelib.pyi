@@ -1,4 +1,4 @@
-# Types of the compiled module (cpp/bindings); tests/test_stubs.py checks them against it.
+# Types of the compiled module (cpp/bindings); tests/rangelib/test_stubs.py checks them against it.
 import os
 from typing import Sequence, type_check_only
 
@@ -106,6 +106,34 @@ class GiantLUT(_Method):
     def save(self, path: _Path) -> None: ...
     @staticmethod
     def load(path: _Path, grid: OccupancyGrid, max_bytes: int = 4294967296) -> GiantLUT: ...
+
+class LikelihoodField:
+    def __init__(self, grid: OccupancyGrid, max_dist: float = 2.0, unknown: npt.ArrayLike | None = None) -> None: ...
+    @property
+    def grid(self) -> OccupancyGrid: ...
+    @property
+    def max_dist(self) -> float: ...
+    @property
+    def unknown_is_far(self) -> bool: ...
+    @property
+    def memory_bytes(self) -> int: ...
+    def distance(self, points: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+    def eval_sensor_model(
+        self,
+        poses: npt.ArrayLike,
+        angles: npt.ArrayLike,
+        ranges: npt.ArrayLike,
+        *,
+        sigma_hit: float,
+        z_hit: float,
+        z_rand: float,
+        range_max: float,
+        laser_pose: Sequence[float] = [0.0, 0.0, 0.0],
+        squash: float = 1.0,
+        log: bool = True,
+        threads: int = 0,
+        out: npt.NDArray[np.float64] | None = None,
+    ) -> npt.NDArray[np.float64]: ...
 
 class LogOddsGrid:
     def __init__(
