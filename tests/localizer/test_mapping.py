@@ -141,4 +141,21 @@ def test_localizer_map_bad_input_is_a_clear_error(tmp_path, capsys):
     assert main(args + ["--trajectory", str(tmp_path / "ground_truth.tum"), "--extent", "1", "2"]) == 2
     assert "--extent takes 'auto' or four numbers" in capsys.readouterr().err
     assert main(args + ["--trajectory", str(tmp_path / "ground_truth.tum"), str(tmp_path / "ground_truth.tum")]) == 2
-    assert "one --trajectory per --log" in capsys.readouterr().err
+    assert "one --trajectory per input" in capsys.readouterr().err
+
+
+def test_localizer_map_reads_a_ros_bag_as_a_cmu_log(tmp_path, capsys):
+    truth = room_map()
+    sim = simulate(truth, SimulationConfig.with_noise("some", duration=6.0), seed=5)
+    sim.write(tmp_path / "cmu")
+    bag = sim.write(tmp_path / "bag", "ros1", map=truth)
+    maps = {}
+    for name, flag, source in (("cmu", "--log", tmp_path / "cmu" / "log.log"), ("bag", "--bag", bag)):
+        out = tmp_path / f"map-{name}"
+        code = main(["map", flag, str(source), "--trajectory", str(tmp_path / name / "ground_truth.tum"), "--out", str(out),
+                     "--extent", "-1", "-1", "11", "7"])
+        assert code == 0 and "mapped 60 of 60 scans" in capsys.readouterr().out
+        maps[name] = load_map(out / "map.yaml")
+    # The same scans at the same poses (the bag's readings in float32, the log's to 0.01 mm).
+    same = np.mean(maps["bag"].occupied == maps["cmu"].occupied) * np.mean(maps["bag"].free == maps["cmu"].free)
+    assert same > 0.995

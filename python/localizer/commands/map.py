@@ -5,8 +5,8 @@ simulator's ``ground_truth.tum``), matched to the scans by stamp. Writes to the 
 ``map.yaml`` + ``map.pgm`` (map_server's trinary image: occupied, free, unknown), ``occupancy.png``
 (the cells' probabilities, black occupied) and ``summary.json``.
 
-The scans are read by :func:`open_records`, the one place that knows the input formats: any
-reader of records (a ROS bag's too) plugs in there.
+The scans come from CMU logs (``--log``) or ROS bags (``--bag``, read as ``localizer run
+--bag`` reads them), through :func:`open_records`, the one place that knows the input formats.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import contextlib
 import json
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -58,8 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "log-odds occupancy grid and write it as a map_server map. Several logs, each with its trajectory, "
         "build one map.",
     )
-    source = parser.add_mutually_exclusive_group(required=True)  # a --bag joins --log here
+    source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--log", type=Path, nargs="+", help="CMU log(s) (robotdata*.log[.gz])")
+    source.add_argument("--bag", type=Path, nargs="+", help="ROS 1 .bag file(s) or ROS 2 bag directories")
     parser.add_argument("--trajectory", required=True, type=Path, nargs="+",
                         help="TUM trajectory of each log, map frame (trajectory.tum of a run, ground_truth.tum of a simulation)")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
@@ -71,6 +72,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--all-scans", action="store_true", help="use every scan, converged or not")
     parser.add_argument("--config", type=Path, help="configuration file: its laser section describes the CMU laser")
     add_mapping_flags(parser)
+    bags = parser.add_argument_group("ROS bags (--bag), as localizer run reads them")
+    bags.add_argument("--scan-topic", metavar="TOPIC", help="sensor_msgs/LaserScan topic (default: the bag's only one)")
+    bags.add_argument("--odom-topic", metavar="TOPIC", help="odometry from this nav_msgs/Odometry topic instead of /tf")
+    bags.add_argument("--odom-frame", default="odom", help="odometry frame of the /tf chain (default odom)")
+    bags.add_argument("--base-frame", help="robot frame (default base_link, or the odometry messages' child_frame_id)")
+    bags.add_argument("--laser-pose", type=float, nargs=3, metavar=("X", "Y", "YAW"),
+                      help="the laser's mount on the robot (metres, radians), instead of the bag's /tf_static")
     parser.set_defaults(func=run)
 
 
@@ -89,11 +97,18 @@ def parse_extent(values: list[str]) -> tuple[float, float, float, float] | None:
 
 
 @contextlib.contextmanager
-def open_records(log: Path, laser: LaserLayout) -> Iterator[Iterator[Record]]:
-    """The records of an input file; a reader of another format (a ROS bag) is one branch more."""
-    if not log.is_file():
-        raise LocalizerError(f"--log {log}: no such file")
-    with read_cmu_log(log, laser=laser) as reader:
+def open_records(path: Path, args: argparse.Namespace, laser: LaserLayout) -> Iterator[Iterable[Record]]:
+    """The records of an input: a CMU log (``--log``, of ``laser``) or a ROS bag (``--bag``)."""
+    if args.bag is not None:
+        from localizer.io.ros_bag import BagReader
+
+        with BagReader(path, scan_topic=args.scan_topic, odom_topic=args.odom_topic, odom_frame=args.odom_frame,
+                       base_frame=args.base_frame, laser_pose=args.laser_pose) as bag:
+            yield bag
+        return
+    if not path.is_file():
+        raise LocalizerError(f"--log {path}: no such file")
+    with read_cmu_log(path, laser=laser) as reader:
         yield reader
 
 
@@ -117,18 +132,19 @@ def converged_time(trajectory: Path, times: np.ndarray) -> float | None:
 
 
 def posed_scans(args: argparse.Namespace, laser: LaserLayout) -> PosedScans:
-    """The scans of every log at their trajectory's poses."""
-    if len(args.trajectory) != len(args.log):
-        raise LocalizerError(f"give one --trajectory per --log: {len(args.log)} log(s), {len(args.trajectory)} trajectories")
-    starts = args.start or [None] * len(args.log)
-    if len(starts) != len(args.log):
-        raise LocalizerError(f"give one --start per --log: {len(args.log)} log(s), {len(starts)} stamps")
+    """The scans of every log (or bag) at their trajectory's poses."""
+    inputs = args.log if args.log is not None else args.bag
+    if len(args.trajectory) != len(inputs):
+        raise LocalizerError(f"give one --trajectory per input: {len(inputs)} log(s), {len(args.trajectory)} trajectories")
+    starts = args.start or [None] * len(inputs)
+    if len(starts) != len(inputs):
+        raise LocalizerError(f"give one --start per input: {len(inputs)} log(s), {len(starts)} stamps")
     posed = None
-    for log, trajectory, start in zip(args.log, args.trajectory, starts):
+    for log, trajectory, start in zip(inputs, args.trajectory, starts):
         times, poses = read_tum(trajectory)
         if start is None and not args.all_scans:
             start = converged_time(trajectory, times)
-        with open_records(log, laser) as records:
+        with open_records(log, args, laser) as records:
             found = match_scans(records, times, poses, start=start, source=str(trajectory))
         posed = found if posed is None else posed + found
     assert posed is not None
@@ -169,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:
         raise LocalizerError(f"--out {args.out}: cannot create: {error.strerror or error}") from None
     written = write_outputs(args.out, builder, {
-        "logs": [str(p) for p in args.log],
+        "inputs": [str(p) for p in (args.log if args.log is not None else args.bag)],
         "trajectories": [str(p) for p in args.trajectory],
         "scans_used": len(posed),
         "scans_offered": posed.total,
