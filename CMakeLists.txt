@@ -25,12 +25,15 @@ add_library(rangelib STATIC
   cpp/src/giant_lut.cpp
   cpp/src/structure_file.cpp
   cpp/src/likelihood_field.cpp
+  cpp/src/mapping.cpp
 )
 # Its loop of std::floor vectorizes only without -ftrapping-math (see the file).
 set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 # No FMA contraction: its vector and scalar paths must give the same bits in every build (the
 # FMAs it needs it asks for).
 set_source_files_properties(cpp/src/likelihood_field.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# Its cells and values match the numpy reference only without fused multiply-adds.
+set_source_files_properties(cpp/src/mapping.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(rangelib PUBLIC cpp/include)
 target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_options(rangelib PUBLIC -O3 -Wall -Wextra -Wpedantic)
@@ -50,6 +53,7 @@ if(RANGELIB_PYTHON)
     cpp/bindings/cddt.cpp
     cpp/bindings/giant_lut.cpp
     cpp/bindings/likelihood_field.cpp
+    cpp/bindings/mapping.cpp
   )
   target_link_libraries(_rangelib PRIVATE rangelib)
   install(TARGETS _rangelib DESTINATION rangelib)

@@ -11,5 +11,6 @@ void bind_exact_methods(pybind11::module_& m);  // Bresenham, RayMarching
 void bind_cddt(pybind11::module_& m);           // CDDT
 void bind_giant_lut(pybind11::module_& m);      // GiantLUT
 void bind_likelihood_field(pybind11::module_& m);  // LikelihoodField
+void bind_mapping(pybind11::module_& m);        // LogOddsGrid
 
 }  // namespace rangelib::bindings

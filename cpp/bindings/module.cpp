@@ -24,4 +24,5 @@ PYBIND11_MODULE(_rangelib, m) {
   bind_cddt(m);
   bind_giant_lut(m);
   bind_likelihood_field(m);
+  bind_mapping(m);
 }

@@ -10,10 +10,12 @@ from rangelib._rangelib import (
     Bresenham,
     GiantLUT,
     LikelihoodField,
+    LogOddsGrid,
     OccupancyGrid,
     RayMarching,
     SensorTable,
     hardware_threads,
 )
 
-__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "LikelihoodField", "hardware_threads"]
+__all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "LikelihoodField", "LogOddsGrid",
+           "hardware_threads"]
