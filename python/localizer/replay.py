@@ -10,7 +10,11 @@ then weighs them by the scan. Applying the motion noise once per update, not onc
 line, keeps the noise independent of the odometry rate, as AMCL does. A scan that does not update
 gets the last estimate moved by that increment (dead reckoning).
 
-Every scan's estimate is written to a TUM trajectory as it goes.
+Landmark observations (given a landmark map) update the filter the same way, gated from their
+own last update, after a motion step from the last update of any sensor.
+
+Every scan's estimate is written to a TUM trajectory as it goes (a stream without scans: every
+landmark observation's).
 """
 
 from __future__ import annotations
@@ -28,10 +32,12 @@ from localizer.core.config import FilterConfig
 from localizer.core.estimate import Estimate
 from localizer.core.filter import ParticleFilter
 from localizer.core.grid_map import Map
+from localizer.core.landmarks import LandmarkMap
 from localizer.core.params import Params, param
 from localizer.core.se2 import compose, relative
 from localizer.errors import LocalizerError
-from localizer.io.records import Record, Scan
+from localizer.fit_checks import FitChecks, free_space_diameter  # noqa: F401 (free_space_diameter: re-exported)
+from localizer.io.records import Odometry, Record, Scan
 from localizer.io.trajectory import TumWriter
 
 
@@ -132,6 +138,11 @@ class ReplayResult:
         Time of the whole replay, from the first record to the last scan.
     stamps_ns : ndarray, shape (S,), int64, or None
         The scans' exact times, integer nanoseconds, when every scan carried one (ROS bags).
+    landmark_observations, landmark_updates : int
+        Landmark observation records seen, and how many of them updated the filter.
+
+    A stream without scans has one entry (S) per landmark observation instead of per scan, no
+    ``ranges`` (shape (0,)) and no ``angles``.
     """
 
     times: np.ndarray
@@ -153,6 +164,8 @@ class ReplayResult:
     weight_resets: int = 0
     wall_seconds: float = 0.0
     stamps_ns: np.ndarray | None = None
+    landmark_observations: int = 0
+    landmark_updates: int = 0
 
     @property
     def scans(self) -> int:
@@ -188,60 +201,14 @@ class ReplayResult:
             "converged_time": float(self.times[self.converged_scan]) if self.converged else None,
             **exact,
             "weight_resets": self.weight_resets,
+            "landmark_observations": self.landmark_observations,
+            "landmark_updates": self.landmark_updates,
             "final_estimate": {
                 "pose": [float(v) for v in self.estimate.pose],
                 "covariance": np.asarray(self.estimate.covariance, dtype=float).tolist(),
                 "cluster_weight": float(self.estimate.weight),
             },
         }
-
-
-def free_space_diameter(map: Map) -> float:
-    """Diagonal of the bounding box of the map's free cells, metres (0 with no free cell)."""
-    rows, cols = np.nonzero(map.free)
-    if rows.size == 0:
-        return 0.0
-    return float(np.hypot(np.ptp(rows) + 1, np.ptp(cols) + 1) * map.resolution)
-
-
-class _FitChecks:
-    """Checks that a record stream can belong to a map, made as it streams by.
-
-    Raises LocalizerError naming the record when the first scan sees walls farther than the
-    map's free space is wide, the odometry spans more than it, or a scan has another beam count
-    than the first.
-    """
-
-    # Slack for odometry drift and the robot's size, metres.
-    EXTENT_SLACK = 2.0
-
-    def __init__(self, map: Map):
-        self.diameter = free_space_diameter(map)
-        self.low = np.full(2, np.inf)
-        self.high = np.full(2, -np.inf)
-        self.beams: int | None = None
-
-    def odometry(self, pose: np.ndarray, source: str) -> None:
-        self.low = np.minimum(self.low, pose[:2])
-        self.high = np.maximum(self.high, pose[:2])
-        span = float((self.high - self.low).max())
-        if span > self.diameter + self.EXTENT_SLACK:
-            raise LocalizerError(
-                f"{source}: the log's odometry spans {span:.1f} m but the map's free space is only "
-                f"{self.diameter:.1f} m across: wrong map (or its resolution)?"
-            )
-
-    def scan(self, scan: Scan) -> None:
-        if self.beams is None:
-            self.beams = len(scan.ranges)
-            hits = scan.ranges[scan.ranges < scan.range_max]
-            if hits.size and float(np.median(hits)) > self.diameter:
-                raise LocalizerError(
-                    f"{scan.source}: the first scan sees walls {np.median(hits):.1f} m away (median) but the map's "
-                    f"free space is only {self.diameter:.1f} m across: wrong map (or its resolution)?"
-                )
-        elif len(scan.ranges) != self.beams:
-            raise LocalizerError(f"{scan.source}: a scan has {len(scan.ranges)} ranges, the first had {self.beams}")
 
 
 def replay(
@@ -257,13 +224,14 @@ def replay(
     caster: Any = None,
     source: str = "the input",
     keep_ranges: bool = True,
+    landmarks: LandmarkMap | None = None,
 ) -> ReplayResult:
     """Localize the robot of a record stream in ``map``.
 
     Parameters
     ----------
     map : Map
-    records : iterable of Odometry and Scan
+    records : iterable of Odometry, Scan and LandmarkObservation
         In time order (a reader of :mod:`localizer.io`); each scan carries its laser's geometry.
     config : FilterConfig
         Filter parameters; ``update.min_d`` (m) and ``update.min_a`` (rad) gate the updates.
@@ -283,6 +251,9 @@ def replay(
     keep_ranges : bool
         Keep every scan's readings in the result (``ranges``); False keeps only the last one, so
         that a long recording is streamed in bounded memory.
+    landmarks : LandmarkMap, optional
+        The known landmarks: landmark observations then update the filter (gated like scans,
+        each sensor from its own last update); without it they are counted and skipped.
 
     Returns
     -------
@@ -291,11 +262,11 @@ def replay(
     Raises
     ------
     LocalizerError
-        For a stream without scans, or one that cannot fit the map (see :class:`_FitChecks`);
+        For a stream without scans (nor landmark observations, given ``landmarks``), or one that cannot fit the map (see :class:`FitChecks`);
         and whatever the reader raises.
     """
     start = time.perf_counter()
-    checks = _FitChecks(map)
+    checks = FitChecks(map)
     pf: ParticleFilter | None = None
     first: Scan | None = None
 
@@ -309,38 +280,56 @@ def replay(
     stamps_ns: list[int | None] = []
     update_seconds: list[float] = []
     odometry_records = 0
-    odom_at_update: np.ndarray | None = None  # odometry pose of the last sensor update
+    observations = landmark_updates = 0
+    odom_at_update: np.ndarray | None = None  # odometry pose of the last sensor update, of any sensor
+    gate_from: dict[type, np.ndarray] = {}  # each sensor's odometry pose at its last update
     estimate: Estimate | None = None
 
     with TumWriter(tum_path) if tum_path is not None else contextlib.nullcontext() as writer:
         for record in records:
-            if not isinstance(record, Scan):
+            if isinstance(record, Odometry):
                 checks.odometry(record.pose, record.source)
                 odometry_records += 1
                 continue
             checks.odometry(record.odometry, record.source)
-            checks.scan(record)
+            is_scan = isinstance(record, Scan)
+            if is_scan:
+                checks.scan(record)
+            else:
+                observations += 1
+                if landmarks is None:  # nothing to weigh them against
+                    continue
             if pf is None:
-                first = record
-                pf = ParticleFilter(map, config, range_max=record.range_max, caster=caster)
+                pf = ParticleFilter(map, config, range_max=None, caster=caster, landmarks=landmarks)
                 if initial_pose is None:
                     pf.initialize_global()
                 else:
                     pf.initialize_pose(np.asarray(initial_pose, dtype=float), initial_covariance)
+            if is_scan and first is None:
+                first = record
+                pf.set_range_max(record.range_max)
             odom = record.odometry
             delta = relative(odom_at_update, odom) if odom_at_update is not None else np.zeros(3)
-            gate_open = estimate is None or config.update.due(delta)
+            last = gate_from.get(type(record))
+            gate_open = last is None or config.update.due(relative(last, odom))
             if gate_open:
                 tick = time.perf_counter()
-                if estimate is not None:
+                # A landmark observation at the pose of a scan just weighed needs no second motion step.
+                if estimate is not None and (is_scan or not np.array_equal(odom, odom_at_update)):
                     pf.predict(delta)
-                pf.update(record.ranges, record.angles, laser_pose=record.laser_pose, range_min=record.range_min)
+                if is_scan:
+                    pf.update(record.ranges, record.angles, laser_pose=record.laser_pose, range_min=record.range_min)
+                else:
+                    pf.update_landmarks(record.ranges, record.bearings, record.ids, sensor_pose=record.sensor_pose)
+                    landmark_updates += 1
                 estimate = pf.estimate()
                 update_seconds.append(time.perf_counter() - tick)
-                odom_at_update = odom
+                odom_at_update = gate_from[type(record)] = odom
                 pose = np.asarray(estimate.pose, dtype=float)
             else:
                 pose = compose(estimate.pose, delta)
+            if not is_scan and first is not None:
+                continue  # the trajectory is per scan; per landmark observation only until a scan
             index = len(times)
             times.append(record.stamp)
             poses.append(pose)
@@ -348,16 +337,18 @@ def replay(
             spreads.append(convergence.spread(estimate))
             cluster_weights.append(float(estimate.weight))
             converged.append(convergence.holds(estimate))
-            if not keep_ranges:
-                ranges.clear()
-            ranges.append(record.ranges.astype(np.float32))
             stamps_ns.append(record.stamp_ns)
             if writer is not None:
                 writer.write(record.stamp, pose, record.stamp_ns)
+            if not is_scan:
+                continue
+            if not keep_ranges:
+                ranges.clear()
+            ranges.append(record.ranges.astype(np.float32))
             if on_scan is not None:
                 on_scan(ReplayStep(index, record, gate_open, pose, record.angles, pf, estimate))
-    if pf is None or first is None or estimate is None:
-        raise LocalizerError(f"{source}: no laser scans")
+    if pf is None or estimate is None:
+        raise LocalizerError(f"{source}: no laser scans" + (" and no landmark observations" if landmarks is not None else ""))
 
     holds = np.asarray(converged, dtype=bool)
     failing = np.flatnonzero(~holds)
@@ -369,9 +360,9 @@ def replay(
         spreads=np.asarray(spreads, dtype=float),
         cluster_weights=np.asarray(cluster_weights, dtype=float),
         ranges=np.asarray(ranges, dtype=np.float32),
-        angles=first.angles,
-        laser_offset=np.asarray(first.laser_pose, dtype=float),
-        max_range=float(first.range_max),
+        angles=first.angles if first is not None else np.zeros(0),
+        laser_offset=np.asarray(first.laser_pose if first is not None else np.zeros(3), dtype=float),
+        max_range=float(first.range_max) if first is not None else 0.0,
         update_seconds=np.asarray(update_seconds, dtype=float),
         converged_scan=converged_scan if converged_scan < len(times) else None,
         first_converged_scan=int(np.flatnonzero(holds)[0]) if holds.any() else None,
@@ -380,6 +371,8 @@ def replay(
         weights=np.array(pf.weights, copy=True),
         odometry_records=odometry_records,
         weight_resets=int(pf.weight_resets),
+        landmark_observations=observations,
+        landmark_updates=landmark_updates,
         wall_seconds=time.perf_counter() - start,
         stamps_ns=None if None in stamps_ns else np.asarray(stamps_ns, dtype=np.int64),
     )

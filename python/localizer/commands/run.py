@@ -6,7 +6,8 @@ is streamed (only the last scan is kept), its stamps kept to the nanosecond.
 
 Writes to the output directory: ``trajectory.tum`` (one estimate per scan, flushed as it goes),
 ``summary.json``, ``trajectory.png`` and, with ``--animate``, ``replay.mp4`` (or ``.gif``); with
-``--bag --out-bag`` also ``result.bag`` (ROS 1) or the ROS 2 bag ``result/``.
+``--bag --out-bag`` also ``result.bag`` (ROS 1) or the ROS 2 bag ``result/``. With
+``--landmarks FILE`` the log's landmark observations (``LM`` lines) update the filter too.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
     parser.add_argument("--animate", action="store_true", help="also write replay.mp4 (replay.gif without ffmpeg)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+    parser.add_argument("--landmarks", type=Path, metavar="FILE",
+                        help="landmark map (YAML list of id, x, y): the log's LM lines update the filter")
     parser.add_argument("--skip-bad-lines", action="store_true", help="skip malformed log lines instead of stopping")
     bag_run.add_arguments(parser)
     parser.set_defaults(func=run)
@@ -79,7 +82,7 @@ def _output_dir(path: Path) -> Path:
 def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, result: ReplayResult, bad_lines: list[int],
                   bag: dict | None = None) -> None:  # fmt: skip
     """summary.json: inputs, parameters and the run's figures (and ``bag``: how a bag was read)."""
-    inputs = {"map": str(args.map), "log": str(args.log)} if bag is None else {
+    inputs = {"map": str(args.map), "log": str(args.log), "landmarks": str(args.landmarks) if getattr(args, "landmarks", None) else None} if bag is None else {
         "map": str(args.map) if args.map is not None else f"{args.bag}:{args.map_topic}", **bag}
     summary = {
         **inputs,
@@ -107,6 +110,11 @@ def run(args: argparse.Namespace) -> int:
         if not args.log.is_file():
             raise LocalizerError(f"--log {args.log}: no such file")
     config = build_config(args)
+    landmarks = None
+    if args.landmarks is not None:
+        from localizer.io.landmarks import read_landmarks
+
+        landmarks = read_landmarks(args.landmarks)
     if args.map is not None:
         map = load_map(args.map)
     else:
@@ -151,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
                 on_scan=on_scan if callbacks else None,
                 source=str(args.log if args.bag is None else args.bag),
                 keep_ranges=args.bag is None,
+                landmarks=landmarks,
             )
     finally:
         if bar is not None:

@@ -3,7 +3,10 @@
 Writes ``DIR/log.log`` (odometry and laser lines, replayable by ``localizer run``), or with
 ``--format ros1`` / ``ros2`` the bag ``DIR/drive.bag`` / ``DIR/drive/`` (``/scan``, ``/odom``,
 ``/tf``, ``/tf_static``, ``/map``; epoch stamps), and ``DIR/ground_truth.tum`` (the true
-robot-centre pose at each scan) and ``DIR/simulation.json``.
+robot-centre pose at each scan) and ``DIR/simulation.json``. With ``--landmarks FILE`` (a
+landmark map, :mod:`localizer.io.landmarks`) each scan is followed by an ``LM`` line of the
+landmarks within ``--landmark-range`` (CMU logs only), and the map is copied to
+``DIR/landmarks.yaml``.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from localizer.errors import LocalizerError
 from localizer.io.bag_writer import STORAGES
 from localizer.io.cmu_log import CMU_LASER
 from localizer.io.records import LaserLayout
+from localizer.sim.landmarks import LandmarkSensor
 from localizer.sim.simulator import FORMATS, NOISE_LEVELS, SimulationConfig, simulate
 
 
@@ -51,6 +55,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--short-rate", type=float, help="override the level's share of short readings")
     parser.add_argument("--max-rate", type=float, help="override the level's share of max-range dropouts")
     parser.add_argument("--random-rate", type=float, help="override the level's share of uniform random readings")
+    sensor = LandmarkSensor()
+    parser.add_argument("--landmarks", type=Path, metavar="FILE", help="landmark map (YAML list of id, x, y): LM lines of those in range at each scan")
+    parser.add_argument("--landmark-range", type=float, default=sensor.max_range, help=f"landmarks seen within, metres (default {sensor.max_range:g})")
+    parser.add_argument("--landmark-sigma-r", type=float, default=sensor.sigma_r, help=f"landmark range noise, metres (default {sensor.sigma_r:g})")
+    parser.add_argument("--landmark-sigma-phi", type=float, default=sensor.sigma_phi, help=f"landmark bearing noise, radians (default {sensor.sigma_phi:g})")
     parser.set_defaults(func=run)
 
 
@@ -66,6 +75,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         scan_rate=args.scan_rate,
         laser=LaserLayout(args.beams, args.fov, tuple(float(v) for v in args.laser_pose), args.range_max),
         kidnap_at=args.kidnap_at,
+        landmark_sensor=LandmarkSensor(args.landmark_range, args.landmark_sigma_r, args.landmark_sigma_phi),
     )
     overrides = {
         "sigma": args.range_sigma,
@@ -80,16 +90,22 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    from localizer.io.landmarks import read_landmarks, write_landmarks
     from localizer.io.maps import load_map
 
     config = config_from_args(args)
+    landmarks = read_landmarks(args.landmarks) if args.landmarks is not None else None
     map = load_map(args.map)
-    sim = simulate(map, config, seed=args.seed)
+    sim = simulate(map, config, seed=args.seed, landmarks=landmarks)
     log = sim.write(args.out, args.format, map=map, storage=args.storage, upside_down=args.laser_upside_down)
+    if landmarks is not None:
+        write_landmarks(args.out / "landmarks.yaml", landmarks)
     distance = float(np.linalg.norm(np.diff(sim.truth[:, :2], axis=0), axis=1).sum())
     name = log.name + ("/" if log.is_dir() else "")
     print(
         f"simulated {config.duration:.0f} s, {distance:.1f} m driven, {len(sim.scan_times)} scans of "
-        f"{config.laser.beams} beams, noise {args.noise}; wrote {name}, ground_truth.tum, simulation.json in {args.out}"
+        f"{config.laser.beams} beams, noise {args.noise}"
+        + (f", {sum(len(ids) for ids, _, _ in sim.landmarks)} landmark observations" if sim.landmarks is not None else "")
+        + f"; wrote {name}, ground_truth.tum, simulation.json in {args.out}"
     )
     return 0

@@ -20,6 +20,7 @@ import numpy as np
 from localizer.core.casters import RayCasting
 from localizer.core.estimate import EstimateParams
 from localizer.core.initialization import InitParams
+from localizer.core.landmarks import LandmarkParams
 from localizer.core.motion import MOTION_MODELS, MotionNoise
 from localizer.core.params import Params, convert, param
 from localizer.core.recovery import RecoveryParams
@@ -63,6 +64,7 @@ SECTIONS: dict[str, type[Params]] = {
     "ray_casting": RayCasting,
     "scan": ScanParams,
     **{name: entry.params for name, entry in SENSOR_MODELS.items()},
+    "landmarks": LandmarkParams,
     **{name: cls for name, cls in MOTION_MODELS.items() if cls is not None},
     "resampling": ResamplingParams,
     "initialization": InitParams,

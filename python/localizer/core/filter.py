@@ -4,8 +4,10 @@ State: particles (N, 3) and normalized weights (N,), numpy arrays owned by the f
 ``predict(odometry increment)`` (the motion model, :mod:`localizer.core.motion`) then
 ``update(scan)`` (the selected sensor model, :mod:`localizer.core.sensors`; weights accumulated
 in log space and normalized after subtracting the maximum; resampling when the effective sample
-size drops below ``resampling.threshold * N``, :mod:`localizer.core.resampling`). Nothing loops
-over particles or beams in Python.
+size drops below ``resampling.threshold * N``, :mod:`localizer.core.resampling`).
+``update_landmarks(...)`` weighs them the same way by range-bearing landmark observations
+(:mod:`localizer.core.landmarks`) when the filter was given a landmark map. Nothing loops over
+particles or beams in Python.
 """
 
 from __future__ import annotations
@@ -18,11 +20,13 @@ from localizer.core.config import FilterConfig
 from localizer.core.estimate import Estimate, estimate_pose
 from localizer.core.grid_map import Map
 from localizer.core.initialization import SpawnRegion, gaussian_cloud
+from localizer.core.landmarks import LandmarkMap, LandmarkModel
 from localizer.core.motion import sample_motion
 from localizer.core.recovery import RecoveryRule
 from localizer.core.resampling import draw_counts, effective_sample_size, keep_modes, kld_count, resampler, should_resample
 from localizer.core.se2 import wrap_angle
 from localizer.core.sensors import SENSOR_MODELS
+from localizer.errors import LocalizerError
 
 
 class ParticleFilter:
@@ -33,12 +37,15 @@ class ParticleFilter:
     map : Map
     config : FilterConfig, optional
         Defaults to ``FilterConfig()``.
-    range_max : float
+    range_max : float or None
         The laser's maximum range, metres (readings at or beyond it hit nothing); the sensor
-        model's cap unless ``scan.max_range`` overrides it.
+        model's cap unless ``scan.max_range`` overrides it. ``None``: not known yet (a stream
+        that starts with landmarks), to be given by :meth:`set_range_max` before a scan.
     caster : rangelib ray caster, optional
         Share a caster that is already built (on ``map.grid``, capped at the sensor model's
         range) with a sensor model that casts rays.
+    landmarks : LandmarkMap, optional
+        Known landmarks, for :meth:`update_landmarks` (the ``landmarks`` section's model).
 
     Attributes
     ----------
@@ -58,19 +65,25 @@ class ParticleFilter:
     injected : int
         How many random particles augmented MCL has injected.
     sensor_model
-        The selected sensor model (``log_weights``).
+        The selected sensor model (``log_weights``), built on first use (a run of landmarks
+        alone never builds it).
+    landmark_model : LandmarkModel or None
+        The landmark model, when the filter has a landmark map.
     """
 
-    def __init__(self, map: Map, config: FilterConfig | None = None, *, range_max: float, caster: Any = None) -> None:
+    def __init__(
+        self, map: Map, config: FilterConfig | None = None, *, range_max: float | None, caster: Any = None,
+        landmarks: LandmarkMap | None = None,
+    ) -> None:  # fmt: skip
         self.map = map
         self.config = config if config is not None else FilterConfig()
         cfg = self.config
         n = cfg.particles
         self.rng = np.random.default_rng(cfg.seed)
-        self.max_range = cfg.scan.range_cap(range_max)
-        self.sensor_model = SENSOR_MODELS[cfg.sensor_model].build(
-            map, cfg.sensor, max_range=self.max_range, ray_casting=cfg.ray_casting, caster=caster
-        )
+        self.max_range = cfg.scan.range_cap(range_max) if range_max is not None else None
+        self._caster = caster
+        self._sensor_model: Any = None
+        self.landmark_model = LandmarkModel(landmarks, cfg.landmarks) if landmarks is not None else None
         self._resample = resampler(cfg.resampler)
         self.particles = np.zeros((n, 3))
         self.weights = np.full(n, 1.0 / n)
@@ -80,6 +93,24 @@ class ParticleFilter:
         self.injected = 0
         self.recovery = RecoveryRule(cfg.recovery)
         self._spawn: SpawnRegion | None = None
+
+    @property
+    def sensor_model(self) -> Any:
+        """The selected laser sensor model (built on first use: a caster or a distance field)."""
+        if self._sensor_model is None:
+            if self.max_range is None:
+                raise LocalizerError("the laser's range_max is not known: ParticleFilter.set_range_max before a scan")
+            cfg = self.config
+            self._sensor_model = SENSOR_MODELS[cfg.sensor_model].build(
+                self.map, cfg.sensor, max_range=self.max_range, ray_casting=cfg.ray_casting, caster=self._caster
+            )
+        return self._sensor_model
+
+    def set_range_max(self, range_max: float) -> None:
+        """Give the laser's maximum range (metres) to a filter made without it, before its first scan."""
+        if self._sensor_model is not None:
+            raise LocalizerError("the sensor model is built: its range cannot change")
+        self.max_range = self.config.scan.range_cap(range_max)
 
     @property
     def n(self) -> int:
@@ -133,8 +164,41 @@ class ParticleFilter:
         range_min : float
             Readings below it are no readings, metres.
         """
+        model = self.sensor_model  # raises without a range_max
         observed, beam_angles = self.config.scan.select(ranges, angles, range_min, self.max_range)
-        log_w = self.sensor_model.log_weights(self.particles, observed, beam_angles, laser_pose)
+        log_w = model.log_weights(self.particles, observed, beam_angles, laser_pose)
+        self._weigh(log_w, int(np.isfinite(observed).sum()), self.sensor_model.squash)
+
+    def update_landmarks(
+        self, ranges: np.ndarray, bearings: np.ndarray, ids: np.ndarray, *, sensor_pose: np.ndarray = np.zeros(3)
+    ) -> None:
+        """Weigh the particles by range-bearing landmark observations, then resample if the ESS is low.
+
+        Parameters
+        ----------
+        ranges : array_like, shape (M,)
+            Distances to the landmarks, metres.
+        bearings : array_like, shape (M,)
+            Their directions relative to the sensor heading, radians.
+        ids : array_like, shape (M,), int
+            The landmark of each observation, -1 unknown (see :class:`LandmarkModel`).
+        sensor_pose : array_like, shape (3,)
+            The sensor's mount pose in the robot frame, metres and radians.
+
+        Raises
+        ------
+        LocalizerError
+            When the filter has no landmark map, or for an id not in it.
+        """
+        if self.landmark_model is None:
+            raise LocalizerError("landmark observations need a landmark map (ParticleFilter(landmarks=...), --landmarks FILE)")
+        log_w = self.landmark_model.log_weights(self.particles, ranges, bearings, ids, sensor_pose)
+        # No readings for augmented MCL: its averages are of per-beam laser likelihoods, another scale.
+        self._weigh(log_w, 0, self.landmark_model.squash)
+
+    def _weigh(self, log_w: np.ndarray, readings: int, squash: float) -> None:
+        """Multiply the weights by a measurement's likelihoods (log (N,), of ``readings`` readings
+        each raised to ``squash``), normalise, and resample if the ESS is low."""
         with np.errstate(divide="ignore"):
             log_w += np.log(self.weights)  # weights carry over when the last update did not resample
         log_w[np.isnan(log_w)] = -np.inf
@@ -147,7 +211,7 @@ class ParticleFilter:
             total = weights.sum()
             self.weights = weights / total
             if self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
-                self.recovery.observe(best + np.log(total), int(np.isfinite(observed).sum()), self.sensor_model.squash)
+                self.recovery.observe(best + np.log(total), readings, squash)
         self.ess = effective_sample_size(self.weights)
         if should_resample(self.ess, self.n, self.config.resampling.threshold):
             self.resample()

@@ -4,7 +4,11 @@ The format (``FORMAT.txt`` of the CMU 16-831 data): one record per line,
 
 - ``O x y theta ts``: odometry pose and timestamp;
 - ``L x y theta xl yl thetal r1 .. rK ts``: the robot pose and the laser pose when the scan was
-  taken, ``K`` ranges counter-clockwise from the right, and the timestamp.
+  taken, ``K`` ranges counter-clockwise from the right, and the timestamp;
+- ``LM x y theta n id1 r1 phi1 .. idn rn phin ts`` (this project's extension, not in the CMU
+  files): the robot pose and ``n`` range-bearing landmark observations made from the robot
+  centre, each a landmark id (-1: unknown), a range and a bearing relative to the robot heading
+  (:class:`~localizer.io.records.LandmarkObservation`).
 
 Positions and ranges are in centimetres in the files and in metres here; angles are radians and
 timestamps seconds in both. Poses are in the odometry frame, whose only meaning in a map is the
@@ -25,7 +29,7 @@ import numpy as np
 
 from localizer.core.se2 import compose, relative
 from localizer.errors import LocalizerError
-from localizer.io.records import LaserLayout, Odometry, Record, Scan
+from localizer.io.records import LandmarkObservation, LaserLayout, Odometry, Record, Scan
 
 CM_PER_M = 100.0
 
@@ -75,8 +79,10 @@ def _fields(text: str) -> tuple[str, list[float]] | None:
         raise ValueError(f"an O line has 4 numbers (x y theta ts), found {len(values)}")
     if kind == "L" and len(values) < 8:
         raise ValueError(f"an L line has 6 pose values, the ranges and ts, found {len(values)} numbers")
-    if kind not in ("O", "L"):
-        raise ValueError(f"unknown record type {kind[:20]!r} (expected O or L)")
+    if kind == "LM" and (len(values) < 5 or values[3] != int(values[3]) or len(values) != 5 + 3 * int(values[3])):
+        raise ValueError(f"an LM line has x y theta n, n (id r phi) and ts, found {len(values)} numbers")
+    if kind not in ("O", "L", "LM"):
+        raise ValueError(f"unknown record type {kind[:20]!r} (expected O, L or LM)")
     return kind, values
 
 
@@ -94,10 +100,25 @@ def parse_cmu_line(text: str, laser: LaserLayout = CMU_LASER, source: str = "") 
     kind, values = parsed
     if kind == "O":
         return Odometry(stamp=values[3], pose=_pose_m(values[:3]), source=source)
+    if kind == "LM":
+        return _landmark_observation(values, source)
     ranges = np.array(values[6:-1]) / CM_PER_M
     if np.any(ranges < 0):
         raise ValueError("a range is negative")
     return laser.scan(values[-1], ranges, _pose_m(values[:3]), source)
+
+
+def _landmark_observation(values: list[float], source: str) -> LandmarkObservation:
+    """An LM line's numbers -> its record (ValueError if malformed)."""
+    triples = np.array(values[4:-1]).reshape(-1, 3)
+    ids = triples[:, 0]
+    if np.any(ids != np.round(ids)) or np.any(ids < -1):
+        raise ValueError("a landmark id is not an integer >= -1")
+    if np.any(triples[:, 1] < 0):
+        raise ValueError("a landmark range is negative")
+    return LandmarkObservation(
+        values[-1], _pose_m(values[:3]), ids.astype(np.int64), triples[:, 1] / CM_PER_M, triples[:, 2].copy(), source=source
+    )
 
 
 class CmuLogReader(Iterator[Record]):
@@ -206,6 +227,13 @@ def format_cmu_line(record: Record) -> str:
     pose composed with its mount."""
     if isinstance(record, Odometry):
         return f"O {_format_pose(record.pose)} {record.stamp:.6f}"
+    if isinstance(record, LandmarkObservation):
+        if np.any(np.asarray(record.sensor_pose) != 0):
+            raise LocalizerError(f"{record.source or 'a landmark observation'}: an LM line holds observations from the robot centre only")
+        triples = " ".join(
+            f"{int(i)} {r * CM_PER_M:.6f} {phi:.9f}" for i, r, phi in zip(record.ids, record.ranges, record.bearings)
+        )
+        return f"LM {_format_pose(record.odometry)} {len(record.ids)} {triples + ' ' if triples else ''}{record.stamp:.6f}"
     # Ranges to 0.01 mm, printed without trailing zeros (the CMU files hold whole centimetres).
     ranges = " ".join(f"{r:.3f}".rstrip("0").rstrip(".") for r in np.asarray(record.ranges) * CM_PER_M)
     laser_pose = compose(record.odometry, record.laser_pose)
@@ -233,7 +261,7 @@ def write_cmu_log(path: str | Path, records: Iterable[Record]) -> int:
 def count_scans(path: str | Path) -> int:
     """Number of ``L`` lines of a log (a quick pass, for progress bars); malformed lines count too."""
     with _open_text(Path(path)) as f:
-        try:
-            return sum(1 for line in f if line.lstrip().startswith("L"))
+        try:  # "L " or "L\t", not "LM"
+            return sum(1 for line in f if line.lstrip()[:2].rstrip() == "L")
         except (OSError, EOFError) as error:
             raise LocalizerError(f"{path}: cannot read: {error}") from None

@@ -1,4 +1,4 @@
-"""The record stream every reader yields: odometry poses and laser scans, in time order.
+"""The record stream every reader yields: odometry poses, laser scans and landmark observations, in time order.
 
 A reader (a CMU log, a simulation, a ROS bag) knows its robot, so each :class:`Scan` carries
 its own geometry: beam angles, ``range_min`` / ``range_max`` and the laser's mount pose on the
@@ -9,7 +9,7 @@ iterable of :data:`Record` and never opens a file. Units: metres, radians, secon
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Union
 
 import numpy as np
@@ -78,7 +78,41 @@ class Scan:
     stamp_ns: int | None = None
 
 
-Record = Union[Odometry, Scan]
+@dataclass(frozen=True)
+class LandmarkObservation:
+    """Range-bearing observations of landmarks at one instant (:mod:`localizer.core.landmarks`).
+
+    Attributes
+    ----------
+    stamp : float
+        Time, seconds.
+    odometry : ndarray, shape (3,)
+        The robot's odometry pose at ``stamp`` (see :class:`Odometry`).
+    ids : ndarray, shape (M,), int64
+        The landmark of each observation (an id of the landmark map), -1 when not known.
+    ranges : ndarray, shape (M,)
+        Distances from the sensor to the landmarks, metres.
+    bearings : ndarray, shape (M,)
+        Directions of the landmarks relative to the sensor heading, radians (counter-clockwise).
+    sensor_pose : ndarray, shape (3,)
+        The sensor's mount pose in the robot frame, metres and radians (the robot centre: zeros).
+    source : str
+        Where the record came from, for messages (``file:line``).
+    stamp_ns : int or None
+        The exact time, integer nanoseconds, or ``None`` (see :class:`Odometry`).
+    """
+
+    stamp: float
+    odometry: np.ndarray
+    ids: np.ndarray
+    ranges: np.ndarray
+    bearings: np.ndarray
+    sensor_pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    source: str = ""
+    stamp_ns: int | None = None
+
+
+Record = Union[Odometry, Scan, LandmarkObservation]
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,8 @@ from localizer.core.grid_map import Map
 from localizer.core.se2 import compose, relative, wrap_angle
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import CMU_LASER, write_cmu_log
-from localizer.io.records import LaserLayout, Odometry, Record
+from localizer.core.landmarks import LandmarkMap
+from localizer.io.records import LandmarkObservation, LaserLayout, Odometry, Record
 from localizer.io.trajectory import write_tum
 
 #: Formats :meth:`Simulation.write` writes; the bags' file (ROS 1) or directory (ROS 2) name.
@@ -46,6 +47,7 @@ BAG_NAMES = {"ros1": "drive.bag", "ros2": "drive"}
 #: Epoch time of a simulated bag's t = 0, integer nanoseconds (a 2024 date; odd digits to the
 #: nanosecond, so that a reader that rounds stamps through float seconds is caught).
 BAG_START_NS = 1_712_345_678_123_456_789
+from localizer.sim.landmarks import LandmarkSensor
 from localizer.sim.path import Roadmap, drive, sample_path
 
 
@@ -178,6 +180,8 @@ class SimulationConfig:
     scan_noise : ScanNoise
     kidnap_at : float or None
         Time (s) at which the robot is teleported to a random free pose, unseen by the odometry.
+    landmark_sensor : LandmarkSensor
+        The landmark sensor, observing at every scan when :func:`simulate` is given landmarks.
     """
 
     duration: float = 60.0
@@ -190,6 +194,7 @@ class SimulationConfig:
     odometry_noise: OdometryNoise = field(default_factory=lambda: NOISE_LEVELS["some"][0])
     scan_noise: ScanNoise = field(default_factory=lambda: NOISE_LEVELS["some"][1])
     kidnap_at: float | None = None
+    landmark_sensor: LandmarkSensor = LandmarkSensor()
 
     @classmethod
     def with_noise(cls, level: str, **kwargs: object) -> SimulationConfig:
@@ -217,6 +222,8 @@ class Simulation:
     ranges : ndarray, shape (S, K)
         Readings of the scans (S = is_scan.sum()), metres.
     config : SimulationConfig
+    landmarks : list of (ids (M,), ranges (M,) m, bearings (M,) rad), or None
+        The landmark observations at each scan (:meth:`LandmarkSensor.observe`), if simulated.
     """
 
     times: np.ndarray
@@ -225,6 +232,7 @@ class Simulation:
     odometry: np.ndarray
     ranges: np.ndarray
     config: SimulationConfig
+    landmarks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     @property
     def scan_times(self) -> np.ndarray:
@@ -237,12 +245,15 @@ class Simulation:
         return self.truth[self.is_scan]
 
     def records(self) -> Iterator[Record]:
-        """The run as records: an ``Odometry`` or ``Scan`` per event."""
+        """The run as records: an ``Odometry`` or ``Scan`` per event, each scan followed by its
+        ``LandmarkObservation`` when landmarks were simulated."""
         laser = self.config.laser
         scan = 0
         for t, is_scan, pose in zip(self.times, self.is_scan, self.odometry):
             if is_scan:
                 yield laser.scan(float(t), self.ranges[scan], pose)
+                if self.landmarks is not None:
+                    yield LandmarkObservation(float(t), pose, *self.landmarks[scan])
                 scan += 1
             else:
                 yield Odometry(float(t), pose)
@@ -283,6 +294,8 @@ class Simulation:
         """
         if format not in FORMATS:
             raise LocalizerError(f"unknown log format {format!r}; choose one of {', '.join(FORMATS)}")
+        if self.landmarks is not None and format != "cmu":
+            raise LocalizerError("landmark observations are written to CMU logs only (LM lines): --format cmu")
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         info = asdict(self.config)
@@ -310,7 +323,7 @@ class Simulation:
         return log
 
 
-def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int = 0) -> Simulation:
+def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int = 0, landmarks: LandmarkMap | None = None) -> Simulation:
     """Simulate a drive through ``map``.
 
     Parameters
@@ -319,6 +332,9 @@ def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int 
     config : SimulationConfig
     seed : int
         Seeds the path, the noise and the kidnapping; the same seed gives the same run.
+    landmarks : LandmarkMap, optional
+        Landmarks that ``config.landmark_sensor`` observes at every scan (the rest of the run is
+        the same with or without them).
 
     Returns
     -------
@@ -361,7 +377,8 @@ def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int 
     caster = rangelib.Bresenham(map.grid, laser.max_range)
     exact = caster.calc_range_repeat_angles(compose(truth[is_scan], np.asarray(laser.offset, float)), laser.angles()).astype(float)
     ranges = config.scan_noise.apply(exact, laser.max_range, rng)
-    return Simulation(times, is_scan, truth, odometry, ranges, config)
+    seen = config.landmark_sensor.observe(truth[is_scan], landmarks, rng) if landmarks is not None else None
+    return Simulation(times, is_scan, truth, odometry, ranges, config, seen)
 
 
 def _accumulate(deltas: np.ndarray) -> np.ndarray:
