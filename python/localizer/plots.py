@@ -247,6 +247,8 @@ def plot_replay(path: str | Path, map: Map, result: ReplayResult, *, title: str 
     from localizer.core.se2 import scan_endpoints
 
     last_pose = np.asarray(result.poses[-1], dtype=float)
-    scan = scan_endpoints(last_pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
+    scan = None  # a replay of landmarks alone has no scan
+    if len(result.ranges) and len(result.angles):
+        scan = scan_endpoints(last_pose, result.ranges[-1], result.angles, result.laser_offset, result.max_range)
     return plot_run(path, map, result.poses, result.particles, scan, estimate=last_pose,
                     converged_from=result.converged_scan, title=title)

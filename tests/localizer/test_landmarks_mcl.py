@@ -160,17 +160,32 @@ def test_simulate_and_run_with_landmark_files_end_to_end(basement_map, landmarks
     assert max(r.ranges.max() for r in observations if len(r.ranges)) <= 10.0 + 0.3
     assert (sim / "landmarks.yaml").is_file()
     out = tmp_path / "out"
-    (tmp_path / "c.yaml").write_text(f"landmarks: {{sigma_r: {SIGMA_R}, sigma_phi: {SIGMA_PHI}}}\n")
+    # Sigmas twice the simulated noise: a margin against particle depletion after a global start with one landmark in view.
+    (tmp_path / "c.yaml").write_text(f"landmarks: {{sigma_r: {2 * SIGMA_R}, sigma_phi: {2.5 * SIGMA_PHI}}}\n")
     assert main(["run", "--map", str(BASEMENT), "--log", str(sim / "log.log"), "--landmarks", str(sim / "landmarks.yaml"),
                  "--config", str(tmp_path / "c.yaml"), "--particles", "2000", "--out", str(out), "--quiet"]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
     assert summary["landmark_observations"] == 80 and summary["landmark_updates"] > 5
-    assert summary["parameters"]["landmarks"]["sigma_r"] == SIGMA_R
+    assert summary["parameters"]["landmarks"]["sigma_r"] == 2 * SIGMA_R
     times, estimates = read_tum(out / "trajectory.tum")
     _, truth = read_tum(sim / "ground_truth.tum")
     # 8 m of driving, updates every 0.3 m: a global start is scored on the second half.
     position, _ = errors(estimates[40:], truth[40:])
     assert position < 2 * SIGMA_R
+    # A log of landmarks alone (no L line): one estimate per LM line, a plot without a scan.
+    lines = (sim / "log.log").read_text().splitlines()
+    (tmp_path / "lm.log").write_text("\n".join(line for line in lines if not line.startswith("L ")) + "\n")
+    assert main(["run", "--map", str(BASEMENT), "--log", str(tmp_path / "lm.log"), "--landmarks", str(sim / "landmarks.yaml"),
+                 "--config", str(tmp_path / "c.yaml"), "--particles", "2000", "--out", str(tmp_path / "o2"), "--quiet"]) == 0  # fmt: skip
+    times2, estimates2 = read_tum(tmp_path / "o2" / "trajectory.tum")
+    np.testing.assert_allclose(times2, times, atol=1e-6)
+    assert errors(estimates2[40:], truth[40:])[0] < 2 * SIGMA_R
+    assert (tmp_path / "o2" / "trajectory.png").is_file()
+    # Without --landmarks the LM lines are counted and skipped.
+    assert main(["run", "--map", str(BASEMENT), "--log", str(sim / "log.log"), "--particles", "500", "--out",
+                 str(tmp_path / "o3"), "--quiet"]) == 0  # fmt: skip
+    skipped = json.loads((tmp_path / "o3" / "summary.json").read_text())
+    assert skipped["landmark_observations"] == 80 and skipped["landmark_updates"] == 0
 
 
 def test_run_with_a_bad_landmark_file_is_a_clear_error(tmp_path, capsys):
