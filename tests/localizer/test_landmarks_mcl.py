@@ -198,3 +198,10 @@ def test_run_with_a_bad_landmark_file_is_a_clear_error(tmp_path, capsys):
     assert main(["simulate", "--map", str(BASEMENT), "--out", str(tmp_path / "s"), "--duration", "1",
                  "--landmarks", str(tmp_path / "lm.yaml")]) == 2  # fmt: skip
     assert "duplicate id 1" in capsys.readouterr().err
+
+
+def test_landmarks_go_to_cmu_logs_only(landmarks, tmp_path, capsys):
+    write_landmarks(tmp_path / "lm.yaml", landmarks)
+    assert main(["simulate", "--map", str(BASEMENT), "--out", str(tmp_path / "s"), "--duration", "1", "--format", "ros1",
+                 "--landmarks", str(tmp_path / "lm.yaml")]) == 2  # fmt: skip
+    assert "CMU logs only" in capsys.readouterr().err
