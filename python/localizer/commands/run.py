@@ -9,7 +9,8 @@ Writes to the output directory: ``trajectory.tum`` (one estimate per scan, flush
 ``--bag --out-bag`` also ``result.bag`` (ROS 1) or the ROS 2 bag ``result/``. Once the inputs are
 read, the files an earlier run left there are removed (:mod:`localizer.outputs`), and each file
 is renamed into place only when complete. Ctrl-C or SIGTERM stops the replay and still writes the
-outputs of the scans so far, ``summary.json`` saying ``"status": "interrupted"``.
+outputs of the scans so far, ``summary.json`` saying ``"status": "interrupted"``. With
+``--landmarks FILE`` the log's landmark observations (``LM`` lines) update the filter too.
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--threads", type=int, help=f"ray-casting threads, 0 = all cores (default {defaults.ray_casting.threads})")
     parser.add_argument("--animate", action="store_true", help="also write replay.mp4 (ffmpeg from imageio-ffmpeg)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+    parser.add_argument("--landmarks", type=Path, metavar="FILE",
+                        help="landmark map (YAML list of id, x, y): the log's LM lines update the filter")
     parser.add_argument("--skip-bad-lines", action="store_true", help="skip malformed log lines instead of stopping")
     parser.add_argument("--gt", type=Path, metavar="TUM",
                         help="ground truth to draw in trajectory.png (default: ground_truth.tum beside the log, if any)")
@@ -110,7 +113,7 @@ def check_beams(requested: int | None, step: ReplayStep) -> None:
 def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, result: ReplayResult, bad_lines: list[int],
                   bag: dict | None = None) -> None:  # fmt: skip
     """summary.json: inputs, parameters and the run's figures (and ``bag``: how a bag was read)."""
-    inputs = {"map": str(args.map), "log": str(args.log)} if bag is None else {
+    inputs = {"map": str(args.map), "log": str(args.log), "landmarks": str(args.landmarks) if getattr(args, "landmarks", None) else None} if bag is None else {
         "map": str(args.map) if args.map is not None else f"{args.bag}:{args.map_topic}", **bag}
     summary = {
         **inputs,
@@ -138,6 +141,11 @@ def run(args: argparse.Namespace) -> int:
         if not args.log.is_file():
             raise LocalizerError(f"--log {args.log}: no such file")
     config = build_config(args)
+    landmarks = None
+    if args.landmarks is not None:
+        from localizer.io.landmarks import read_landmarks
+
+        landmarks = read_landmarks(args.landmarks)
     if args.map is not None:
         map = load_map_of(args.map, args, config)
     else:
@@ -185,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
                 on_scan=on_scan,
                 source=str(args.log if args.bag is None else args.bag),
                 keep_ranges=args.bag is None,
+                landmarks=landmarks,
                 interruptible=True,
             )
     finally:
