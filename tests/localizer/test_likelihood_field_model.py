@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import rangelib
-from drives import drive_records, room_map, true_drive
+from drives import drive_records, room_map, true_drive, write_drive
+from PIL import Image
 from scipy import ndimage
 
+from localizer.cli import main
 from localizer.core.casters import RayCasting
 from localizer.core.config import FilterConfig
 from localizer.core.filter import ParticleFilter
@@ -117,3 +121,16 @@ def test_a_cloud_started_in_unknown_space_stays_a_valid_distribution(sensor_mode
     pf.update(scan, angles, laser_pose=np.zeros(3))
     assert pf.weight_resets == 0 and np.isfinite(pf.weights).all() and pf.weights.sum() == pytest.approx(1.0)
     assert pf.ess > 1.0
+
+
+def test_the_sensor_model_flag_selects_the_model(tmp_path):
+    """``localizer run --sensor-model likelihood_field`` on the room drive: recorded and localized."""
+    room, truth = write_drive(tmp_path / "drive.log", scans=40)
+    Image.fromarray(np.where(np.flipud(room.occupied), 0, 255).astype(np.uint8)).save(tmp_path / "room.png")
+    argv = ["run", "--map", str(tmp_path / "room.png"), "--resolution", "0.05", "--origin", "-1", "-1", "0",
+            "--log", str(tmp_path / "drive.log"), "--out", str(tmp_path / "out"), "--sensor-model", "likelihood_field",
+            "--initial-pose", "1.5", "3.0", "0.1", "--particles", "500", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["sensor_model"] == "likelihood_field" and summary["parameters"]["sensor_model"] == "likelihood_field"
+    assert np.hypot(*(np.array(summary["final_estimate"]["pose"][:2]) - truth[-1, :2])) < 0.15

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
+from localizer.core.sensors import SENSOR_MODELS
 
 #: Everything the demo may write into --out (an earlier demo's are removed first).
 OUTPUTS = ("log.log", "drive.bag", "drive/", "ground_truth.tum", "simulation.json", "trajectory.tum", "summary.json",
@@ -58,6 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=Path("demo"), help="output directory (default: demo)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the floor, the drive and the filter")
     parser.add_argument("--particles", type=int, help=f"particles (default {DEMO_FILTER['particles']})")
+    parser.add_argument("--sensor-model", choices=list(SENSOR_MODELS), help="sensor model (default: the run default, beam)")
     parser.add_argument("--method", help="ray casting: bl, rm, cddt, pcddt or glt (default: the run default)")
     parser.add_argument("--threads", type=int, help="ray-casting threads (0 = all cores)")
     parser.add_argument("--format", choices=["cmu", "ros1", "ros2"], default="cmu",
@@ -81,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     sim_config = SimulationConfig.with_noise(NOISE, duration=DURATION)
     # The configuration is checked first: a bad flag fails before a minute of simulating.
     overrides = dict(DEMO_FILTER, seed=args.seed)
-    flags = {"particles": args.particles, "ray_casting.method": args.method, "ray_casting.threads": args.threads}
+    flags = {"particles": args.particles, "sensor_model": args.sensor_model, "ray_casting.method": args.method,
+             "ray_casting.threads": args.threads}
     overrides.update({k: v for k, v in flags.items() if v is not None})
     config = map_config(args, RunConfig(laser=sim_config.laser)).with_filter(**overrides)
     map = load_map_of(args.map, args, config) if args.map is not None else build_demo_map(args.seed)

@@ -27,6 +27,7 @@ from localizer.commands.map_args import add_map_arguments, load_map_of, map_conf
 from localizer.core.casters import METHODS
 from localizer.core.config import FilterConfig
 from localizer.core.grid_map import Map
+from localizer.core.sensors import SENSOR_MODELS
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import count_scans, read_cmu_log
 from localizer.outputs import OutputDir, partial_path, write_text_atomic
@@ -54,6 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--particles", type=int, help=f"number of particles (default {defaults.particles})")
     parser.add_argument("--beams", type=int,
                         help=f"beams per scan used by the sensor model, 0 = all (default {defaults.scan.beams})")
+    parser.add_argument("--sensor-model", choices=list(SENSOR_MODELS),
+                        help=f"sensor model, its parameters in the configuration's section of that name (default {defaults.sensor_model})")
     parser.add_argument("--method", help=f"ray casting: {', '.join(METHODS)}, any case (default {defaults.ray_casting.method})")
     parser.add_argument("--seed", type=int, help=f"random seed (default {defaults.seed})")
     parser.add_argument("--initial-pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
@@ -77,6 +80,7 @@ def build_config(args: argparse.Namespace) -> RunConfig:
     flags = {
         "particles": args.particles,
         "seed": args.seed,
+        "sensor_model": args.sensor_model,
         "scan.beams": args.beams,
         "ray_casting.method": args.method,
         "ray_casting.threads": args.threads,
