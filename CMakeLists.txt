@@ -40,6 +40,25 @@ if(RANGELIB_PYTHON)
   pybind11_add_module(_rangelib cpp/bindings/module.cpp)
   target_link_libraries(_rangelib PRIVATE rangelib)
   install(TARGETS _rangelib DESTINATION rangelib)
+  # The source tree's git commit (with "-dirty" for uncommitted changes), for
+  # localizer.version.code_version(): a sweep keys its cases by it. Empty outside a git checkout.
+  find_package(Git QUIET)
+  set(LOCALIZER_GIT_COMMIT "")
+  if(GIT_FOUND)
+    execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                    OUTPUT_VARIABLE LOCALIZER_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE git_status)
+    if(git_status EQUAL 0)
+      execute_process(COMMAND ${GIT_EXECUTABLE} status --porcelain --untracked-files=no WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                      OUTPUT_VARIABLE git_changes OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+      if(NOT git_changes STREQUAL "")
+        string(APPEND LOCALIZER_GIT_COMMIT "-dirty")
+      endif()
+    else()
+      set(LOCALIZER_GIT_COMMIT "")
+    endif()
+  endif()
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/build_info.json "{\"git_commit\": \"${LOCALIZER_GIT_COMMIT}\"}\n")
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/build_info.json DESTINATION localizer RENAME _build_info.json)
 endif()
 
 if(RANGELIB_BENCHMARKS)

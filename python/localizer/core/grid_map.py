@@ -56,6 +56,10 @@ class Map:
         object.__setattr__(self, "origin", tuple(float(v) for v in self.origin))
         object.__setattr__(self, "grid", rangelib.OccupancyGrid(blocking, float(self.resolution), self.origin))
 
+    def __reduce__(self) -> tuple:
+        """Pickle the masks and geometry; the ray-casting grid is rebuilt from them (it does not pickle)."""
+        return type(self), (self.occupied, self.free, self.unknown, self.resolution, self.origin, self.unknown_blocks)
+
     @classmethod
     def from_occupancy(
         cls,

@@ -6,7 +6,7 @@ Gaussian around the true start with the table's filter (:data:`sim_table.SIM_FIL
 on), and, for contrast, with the recovery rule off. Time to recover is the time from the kidnap to
 the first scan after which the position error stays under 0.25 m to the end of the drive.
 
-    python -m localizer.experiments.kidnap [--maps wean basement] [--seeds 0 1 2] [--json kidnap.json] [--jobs 2]
+    python -m localizer.experiments.kidnap [--maps wean basement] [--seeds 0 1 2] [--json kidnap.json] [--jobs 2] [--address auto]
 
 Prints a Markdown table.
 """
@@ -24,8 +24,9 @@ from typing import Any
 import numpy as np
 
 from localizer.eval.evaluate import CONVERGENCE_THRESHOLD
-from localizer.experiments.parallel import cached_map, run_cases
-from localizer.experiments.sim_table import MAPS, num, simulate_and_localize
+from localizer.experiments.executor import Outcome, Shared, Task, add_executor_arguments, executor_from_args, run_in_order
+from localizer.experiments.sim_table import MAPS, case_threads, num, report, simulate_and_localize
+from localizer.io.maps import load_map
 from localizer.core.grid_map import Map
 from localizer.replay import ReplayStep
 from localizer.sim.simulator import NOISE_LEVELS
@@ -137,14 +138,12 @@ def markdown(rows: list[KidnapRow]) -> str:
     return "\n".join(lines)
 
 
-def _row(data: Path, map_name: str, noise: str, seed: int, recovery: bool, kidnap_at: float, duration: float,
+def _row(map: Map, map_name: str, noise: str, seed: int, recovery: bool, kidnap_at: float, duration: float,
          overrides: dict[str, Any]) -> KidnapRow:
-    """One run, in a worker process."""
+    """One run, in a worker (the map is the executor's shared copy)."""
     with tempfile.TemporaryDirectory() as tmp:
-        row = run_kidnap(cached_map(data / MAPS[map_name]), map_name, noise, seed, recovery=recovery, kidnap_at=kidnap_at,
-                         duration=duration, filter_overrides=overrides, workdir=Path(tmp))
-    print(row, file=sys.stderr, flush=True)
-    return row
+        return run_kidnap(map, map_name, noise, seed, recovery=recovery, kidnap_at=kidnap_at, duration=duration,
+                          filter_overrides=overrides, workdir=Path(tmp))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -156,22 +155,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--kidnap-at", type=float, default=20.0, help="seconds into the drive")
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each drive")
     parser.add_argument("--without", action="store_true", help="also run each drive with the recovery rule off")
-    parser.add_argument("--jobs", type=int, default=1, help="runs in this many processes")
+    add_executor_arguments(parser, "CPUs of the local Ray instance or local processes (default: all cores)")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     args = parser.parse_args(argv)
-    overrides: dict[str, Any] = {"ray_casting.threads": 1} if args.jobs > 1 else {}
-    cases = [
-        (args.data, map_name, args.noise, seed, recovery, args.kidnap_at, args.duration, overrides)
+    overrides: dict[str, Any] = {}
+    threads = case_threads(overrides)
+    tasks = [
+        Task(_row, (Shared(map_name), map_name, args.noise, seed, recovery, args.kidnap_at, args.duration, overrides),
+             cpus=threads)
         for map_name in args.maps for seed in args.seeds for recovery in ((True, False) if args.without else (True,))
     ]  # fmt: skip
 
-    def save(rows: list[KidnapRow]) -> None:
+    def save(outcome: Outcome, outcomes: list[Outcome]) -> None:
+        report(outcome, len(tasks), len(outcomes))
         if args.json is not None:
-            args.json.write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
+            args.json.write_text(json.dumps([asdict(o.value) for o in outcomes if o.ok], indent=1) + "\n")
 
-    ordered = run_cases(_row, cases, args.jobs, save)
-    print(markdown(ordered))
-    return 0 if all(r.recovered for r in ordered if r.recovery) else 1
+    with executor_from_args(args, parser.prog) as executor:
+        maps = {name: load_map(args.data / MAPS[name]) for name in args.maps}
+        outcomes = run_in_order(executor, tasks, maps, save)
+    rows = [o.value for o in outcomes if o.ok]
+    print(markdown(rows))
+    return 0 if len(rows) == len(tasks) and all(r.recovered for r in rows if r.recovery) else 1
 
 
 if __name__ == "__main__":

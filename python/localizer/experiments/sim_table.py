@@ -5,7 +5,7 @@ through the filter (:func:`localizer.replay.replay`, the loop of ``localizer run
 tracking from a Gaussian initial pose and once globally from a uniform cloud, and evaluate the
 trajectory (:mod:`localizer.eval.evaluate`): time to convergence, position and heading RMSE after it.
 
-    python -m localizer.experiments.sim_table [--maps basement wean] [--seeds 0 1 2] [--json rows.json] [--jobs 2]
+    python -m localizer.experiments.sim_table [--maps basement wean] [--seeds 0 1 2] [--json rows.json] [--jobs 2] [--address auto]
 
 Prints a Markdown table; each row says whether it meets :data:`THRESHOLDS`.
 """
@@ -16,7 +16,6 @@ import argparse
 import json
 import sys
 import tempfile
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,12 +26,16 @@ import numpy as np
 from localizer.core.config import FilterConfig
 from localizer.core.grid_map import Map
 from localizer.eval.evaluate import Evaluation, evaluate
-from localizer.experiments.parallel import cached_map, run_cases
+from localizer.errors import LocalizerError
+from localizer.experiments.executor import (
+    Outcome, Shared, Task, add_executor_arguments, executor_from_args, run_in_order,
+)  # fmt: skip
 from localizer.io.cmu_log import read_cmu_log
+from localizer.io.maps import load_map
 from localizer.io.records import LaserLayout
 from localizer.io.trajectory import read_tum
-from localizer.replay import ReplayResult, ReplayStep, replay
-from localizer.sim.simulator import NOISE_LEVELS, SimulationConfig, simulate
+from localizer.replay import Convergence, ReplayResult, ReplayStep, replay
+from localizer.sim.simulator import NOISE_LEVELS, Simulation, SimulationConfig, simulate
 
 #: The maps of the table, inside the shared data folder (``--data``; by default where it lies
 #: beside the project, seen from the project root).
@@ -111,6 +114,50 @@ class Row:
         )
 
 
+def simulate_drive(map: Map, noise: str, seed: int, *, duration: float = 60.0, kidnap_at: float | None = None,
+                   workdir: Path) -> Simulation:
+    """Simulate one drive (teleported at ``kidnap_at`` s, if given) and write it into ``workdir``
+    (``log.log``, ``ground_truth.tum``, :meth:`Simulation.write`)."""
+    sim = simulate(map, SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at), seed=seed)
+    sim.write(workdir)
+    return sim
+
+
+def table_config(sim: Simulation, mode: str, seed: int, filter_overrides: dict[str, Any] | None = None) -> FilterConfig:
+    """The table's filter for a drive: :data:`SIM_FILTER`, :data:`MODE_FILTER`, the laser's range, ``seed``."""
+    overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {})}
+    laser_range = laser_range_filter(sim.config.laser, overrides["beam.metres_per_cell"])
+    return FilterConfig().updated({**laser_range, **overrides, "seed": seed})
+
+
+def tracking_start(sim: Simulation, config: FilterConfig) -> np.ndarray:
+    """A start pose drawn from the filter's own initial Gaussian around the true first pose
+    (generator seeded with the filter's seed)."""
+    init = config.initialization
+    sigma = np.array([init.sigma_xy, init.sigma_xy, init.sigma_theta])
+    return sim.scan_truth[0] + np.random.default_rng(config.seed).normal(0.0, sigma)
+
+
+def localize_drive(
+    map: Map,
+    sim: Simulation,
+    config: FilterConfig,
+    mode: str,
+    *,
+    workdir: Path,
+    convergence: Convergence = Convergence(),
+    on_scan: Callable[[ReplayStep], None] | None = None,
+) -> tuple[Evaluation, ReplayResult]:
+    """Localize a drive written by :func:`simulate_drive` in one mode ("tracking": from
+    :func:`tracking_start`; "global": from a uniform cloud) and evaluate it against the truth."""
+    initial = tracking_start(sim, config) if mode == "tracking" else None
+    tum = workdir / f"{mode}.tum"
+    with read_cmu_log(workdir / "log.log", laser=sim.config.laser) as records:
+        result = replay(map, records, config, initial_pose=initial, tum_path=tum, convergence=convergence,
+                        on_scan=on_scan)
+    return evaluate(*read_tum(workdir / "ground_truth.tum"), *read_tum(tum)), result
+
+
 def simulate_and_localize(
     map: Map,
     noise: str,
@@ -123,24 +170,12 @@ def simulate_and_localize(
     on_scan: Callable[[ReplayStep], None] | None = None,
     workdir: Path,
 ) -> tuple[Evaluation, ReplayResult, FilterConfig]:
-    """Simulate one drive (teleported at ``kidnap_at`` s, if given), localize it in one mode
-    (``on_scan`` sees every step), and evaluate the trajectory against the ground truth."""
-    sim_config = SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at)
-    sim = simulate(map, sim_config, seed=seed)
-    sim.write(workdir)
-    overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {})}
-    laser_range = laser_range_filter(sim_config.laser, overrides["beam.metres_per_cell"])
-    config = FilterConfig().updated({**laser_range, **overrides, "seed": seed})
-    initial = None
-    if mode == "tracking":
-        # Start from a pose drawn from the filter's own initial Gaussian around the truth.
-        init = config.initialization
-        sigma = np.array([init.sigma_xy, init.sigma_xy, init.sigma_theta])
-        initial = sim.scan_truth[0] + np.random.default_rng(seed).normal(0.0, sigma)
-    tum = workdir / f"{mode}.tum"
-    with read_cmu_log(workdir / "log.log", laser=sim_config.laser) as records:
-        result = replay(map, records, config, initial_pose=initial, tum_path=tum, on_scan=on_scan)
-    return evaluate(*read_tum(workdir / "ground_truth.tum"), *read_tum(tum)), result, config
+    """Simulate one drive (teleported at ``kidnap_at`` s, if given), localize it in one mode with
+    the table's filter (``on_scan`` sees every step), and evaluate the trajectory against the ground truth."""
+    sim = simulate_drive(map, noise, seed, duration=duration, kidnap_at=kidnap_at, workdir=workdir)
+    config = table_config(sim, mode, seed, filter_overrides)
+    evaluation, result = localize_drive(map, sim, config, mode, workdir=workdir, on_scan=on_scan)
+    return evaluation, result, config
 
 
 def run_case(
@@ -200,14 +235,30 @@ def markdown(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def _row(data: Path, map_name: str, noise: str, seed: int, mode: str, duration: float, overrides: dict[str, Any]) -> Row:
-    """One row, in a worker process."""
-    start = time.perf_counter()
+def _row(map: Map, map_name: str, noise: str, seed: int, mode: str, duration: float, overrides: dict[str, Any]) -> Row:
+    """One row, in a worker (the map is the executor's shared copy)."""
     with tempfile.TemporaryDirectory() as tmp:
-        row = run_case(cached_map(data / MAPS[map_name]), map_name, noise, seed, mode, duration=duration,
-                       filter_overrides=overrides, workdir=Path(tmp))
-    print(f"{row} {'ok' if row.passes else 'FAIL'} ({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)
-    return row
+        return run_case(map, map_name, noise, seed, mode, duration=duration, filter_overrides=overrides, workdir=Path(tmp))
+
+
+def case_threads(overrides: dict[str, Any]) -> int:
+    """The ray-casting threads of an experiment's cases (its tasks' CPUs): 1 unless ``--set`` says.
+
+    Raises
+    ------
+    LocalizerError
+        For 0 ("all cores" cannot be a task's CPU request).
+    """
+    threads = int(overrides.setdefault("ray_casting.threads", 1))
+    if threads < 1:
+        raise LocalizerError("ray_casting.threads must be >= 1 here: it is each case's CPU request")
+    return threads
+
+
+def report(outcome: Outcome, total: int, done: int) -> None:
+    """One line on stderr per finished case."""
+    text = f"{outcome.value} ({outcome.wall_s:.0f} s)" if outcome.ok else f"FAILED: {outcome.error}"
+    print(f"[{done}/{total}] {text}", file=sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -220,25 +271,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each drive")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                         help="filter parameters for every run (section.key=JSON, e.g. beam.sigma_hit=6)")
-    parser.add_argument("--jobs", type=int, default=1, help="rows run in this many processes (each ray casts on one thread)")
+    add_executor_arguments(parser, "CPUs of the local Ray instance or local processes (default: all cores)")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     args = parser.parse_args(argv)
-    overrides: dict[str, Any] = {"ray_casting.threads": 1} if args.jobs > 1 else {}
+    overrides: dict[str, Any] = {}
     for item in args.set:
         key, _, value = item.partition("=")
         overrides[key] = json.loads(value)
-    cases = [
-        (args.data, map_name, noise, seed, mode, args.duration, overrides)
+    threads = case_threads(overrides)
+    tasks = [
+        Task(_row, (Shared(map_name), map_name, noise, seed, mode, args.duration, overrides), cpus=threads)
         for map_name in args.maps for noise in args.noise for seed in args.seeds for mode in args.modes
     ]  # fmt: skip
 
-    def save(rows: list[Row]) -> None:
+    def save(outcome: Outcome, outcomes: list[Outcome]) -> None:
+        report(outcome, len(tasks), len(outcomes))
         if args.json is not None:
+            rows = [o.value for o in outcomes if o.ok]
             args.json.write_text(json.dumps([r.__dict__ | {"passes": r.passes} for r in rows], indent=1) + "\n")
 
-    ordered = run_cases(_row, cases, args.jobs, save)
-    print(markdown(ordered))
-    return 0 if all(r.passes for r in ordered) else 1
+    with executor_from_args(args, parser.prog) as executor:
+        maps = {name: load_map(args.data / MAPS[name]) for name in args.maps}
+        outcomes = run_in_order(executor, tasks, maps, save)
+    rows = [o.value for o in outcomes if o.ok]
+    print(markdown(rows))
+    return 0 if len(rows) == len(tasks) and all(r.passes for r in rows) else 1
 
 
 if __name__ == "__main__":
