@@ -52,3 +52,13 @@ def caster_of(method: str) -> Any:
         return make_caster(grid, method, max_range, theta_bins)
 
     return build
+
+
+@pytest.fixture(scope="session")
+def ray_local():
+    """One local Ray instance with 2 CPUs for the whole session (its start-up costs seconds), shut
+    down at the end. The test extra installs Ray, so CI runs these tests."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="WARNING")
+    yield ray
+    ray.shutdown()

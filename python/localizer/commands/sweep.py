@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from localizer.errors import LocalizerError
-from localizer.experiments.executor import add_executor_arguments, executor_from_args
+from localizer.experiments.executor import LocalExecutor, add_executor_arguments, executor_from_args
 from localizer.experiments.sweep import SweepReport, plan, run_sweep
 from localizer.experiments.sweep_spec import load_spec
 
@@ -89,9 +89,12 @@ def run(args: argparse.Namespace) -> int:
             params = ", ".join(f"{k}={v!r}" for k, v in case.params.items())
             print(f"{case.key}  {state:8}  {case.input.label}  seed={case.seed}  initial={case.initial}  {params}")
         return 0
-    with executor_from_args(args, "localizer sweep") as executor:
+    # Nothing to run: no Ray instance to start (the outputs are still rewritten).
+    executor = executor_from_args(args, "localizer sweep") if todo else LocalExecutor(1)
+    with executor:
         slots = executor.slots(max((c.cpus for c in cases), default=1))
-        print(f"localizer sweep: running on {executor.describe()}", file=sys.stderr)
+        if todo:
+            print(f"localizer sweep: running on {executor.describe()}", file=sys.stderr)
         progress = Progress(todo, slots, spec.metric, spec.mode, bar=sys.stderr.isatty(), quiet=args.quiet)
         try:
             report = run_sweep(spec, out, executor, on_row=progress, planned=planned)

@@ -175,7 +175,7 @@ def case_columns(case: Case) -> dict[str, Any]:
     if isinstance(case.input, SimInput):
         columns.update(noise=case.input.noise, duration_s=case.input.duration, drive_seed=case.drive_seed)
     else:
-        columns.update(log=case.input.log)
+        columns.update(log=case.input.log, ground_truth=case.input.ground_truth)
     return {**columns, "seed": case.seed, "initial": case.initial, **case.params}
 
 
