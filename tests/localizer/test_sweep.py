@@ -177,6 +177,13 @@ def test_the_command_writes_results_a_summary_and_a_config_for_run(tmp_path, cap
     rows = read_rows(out / "results.csv")
     assert sorted(r["particles"] for r in rows.values()) == ["300", "600"]
     assert (out / "summary.png").stat().st_size > 0
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:  # Parquet only with pyarrow (the test extra has it)
+        assert not (out / "results.parquet").exists()
+    else:
+        table = pq.read_table(out / "results.parquet").to_pylist()
+        assert sorted(r["key"] for r in table) == sorted(rows) and {r["particles"] for r in table} == {300, 600}
     best = load_config(out / "best.yaml")  # `localizer run --config` reads it
     means = {r["particles"]: float(r["position_rmse_m"]) for r in rows.values()}
     assert best.filter.particles == int(min(means, key=means.get))

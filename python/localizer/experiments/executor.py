@@ -198,12 +198,16 @@ class LocalExecutor(Executor):
                         value, error, wall, worker = None, f"worker lost: {type(lost).__name__}: {lost}", 0.0, ""
                     yield Outcome(index, value, error, wall, worker)
         finally:
-            pool.shutdown(wait=not pending, cancel_futures=True)
-            if pending:  # interrupted: stop the cases still running
-                for process in list(getattr(pool, "_processes", {}).values()):
+            if not pending:
+                pool.shutdown(wait=True)
+            else:  # interrupted: drop the cases queued and stop those running
+                processes = list((getattr(pool, "_processes", None) or {}).values())
+                pool.shutdown(wait=False, cancel_futures=True)
+                for process in processes:
                     if process.is_alive():
                         process.terminate()
-                pool.shutdown(wait=True)
+                for process in processes:
+                    process.join(timeout=10)
 
 
 # --- Ray -------------------------------------------------------------------------------------

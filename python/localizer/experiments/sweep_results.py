@@ -148,20 +148,21 @@ def plot_summary(path: Path, spec: Spec, cases: Sequence[Case], rows: dict[str, 
     best = best_case(spec, cases, rows)
     for n, key in enumerate(keys):
         axes = figure.add_subplot(math.ceil(len(keys) / 3), min(len(keys), 3), n + 1)
-        points = [(case.params.get(key, case.input.label), v, case)
+        points = [(case.params.get(key, case.input.label), v)
                   for case in cases if case.key in rows and (v := _metric(rows[case.key], spec.metric)) is not None]
-        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x, _, _ in points)
-        labels = sorted({x for x, _, _ in points}, key=lambda x: (str(type(x)), x)) if numeric else list(
-            dict.fromkeys(str(x) for x, _, _ in points))
-        position = {label: (label if numeric else i) for i, label in enumerate(labels)}
-        xs = [position[x if numeric else str(x)] for x, _, _ in points]
-        axes.scatter(xs, [v for _, v, _ in points], s=14, alpha=0.6, color="tab:blue", label="cases")
+        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x, _ in points)
+        # Numbers on their own axis; anything else (names, grouped values) one tick per value, as met.
+        labels = sorted({x for x, _ in points}) if numeric else list(dict.fromkeys(str(x) for x, _ in points))
+        where = {label: (label if numeric else i) for i, label in enumerate(labels)}
+        place = (lambda x: where.get(x, np.nan)) if numeric else (lambda x: where.get(str(x), np.nan))
+        axes.scatter([place(x) for x, _ in points], [v for _, v in points], s=14, alpha=0.6, color="tab:blue",
+                     label="cases")
         if key in spec.grid or not numeric:
-            means = [np.mean([v for x, v, _ in points if (x if numeric else str(x)) == label]) for label in labels]
-            axes.plot([position[label] for label in labels], means, "-o", color="tab:orange", ms=4, label="mean")
-        if best is not None:
-            axes.axvline(position.get(best[0].params.get(key) if numeric else str(best[0].params.get(key, best[0].input.label)),
-                                      np.nan), color="tab:green", lw=1, ls="--", label="best")
+            means = [np.mean([v for x, v in points if place(x) == where[label]]) for label in labels]
+            axes.plot([where[label] for label in labels], means, "-o", color="tab:orange", ms=4, label="mean")
+        if best is not None and points:
+            axes.axvline(place(best[0].params.get(key, best[0].input.label)), color="tab:green", lw=1, ls="--",
+                         label="best")
         if not numeric:
             axes.set_xticks(range(len(labels)), labels, rotation=20, fontsize=8)
         axes.set_xlabel(key)
