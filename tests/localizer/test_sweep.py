@@ -144,6 +144,9 @@ def test_every_case_is_checked_before_any_runs(tmp_path):
         ({**EIGHT, "simulate": {"noise": "lots"}}, "noise"),
         ({**EIGHT, "gird": {}}, "gird"),
         ({"map": BUILDING, "logs": ["a.log"], "initial": "tracking"}, "tracking"),
+        ({"logs": ["a.log"]}, "needs `map:`"),
+        ({**EIGHT, "random": {"draws": 3}}, "draws"),
+        ({"map": BUILDING}, "needs inputs"),
     ]:
         with pytest.raises(LocalizerError, match=message):
             expand(parse_spec(bad), lambda path: "digest")
@@ -156,6 +159,7 @@ def test_dotted_top_level_and_flat_keys_name_the_same_cases():
     dotted = keys({"beam.sigma_hit": [5.0, 6.0], "ray_casting.method": ["rm"], "particles": [300]})
     assert dotted == keys({"sigma_hit": [5.0, 6.0], "method": ["rm"], "particles": [300]})
     assert len(set(dotted)) == 4  # 2 values x 2 seeds
+    assert keys({"particles": [300, 300, 400]}) == keys({"particles": [300, 400]})  # a value twice is one case
     # A grid value that is a mapping sets several keys together, labelled by its name.
     cases = expand(parse_spec({**EIGHT, "random": {}, "grid": {"mode": [
         {"name": "tracking", "initial": "tracking"}, {"name": "global", "initial": "global", "initial_particles_factor": 4}

@@ -209,7 +209,10 @@ def _sampler(key: str, value: Any) -> Callable[[np.random.Generator], Any]:
 
 def _inputs(values: dict[str, Any], maps: list[str]) -> list[Input]:
     inputs: list[Input] = []
-    for entry in _list(values.get("logs") or []):
+    logs = _list(values.get("logs") or [])
+    if not maps and (values.get("simulate") is not None or any(not isinstance(e, dict) or "map" not in e for e in logs)):
+        raise LocalizerError("a sweep needs `map:` (the map of its simulations and logs)")
+    for entry in logs:
         entry = {"log": entry} if isinstance(entry, str) else entry
         if not isinstance(entry, dict) or "log" not in entry or set(entry) - {"log", "map", "ground_truth", "skip_bad_lines"}:
             raise LocalizerError(f"logs: expected a path or {{log, map, ground_truth, skip_bad_lines}}, got {entry!r}")
@@ -269,6 +272,8 @@ def parse_spec(values: Any, source: str = "spec") -> Spec:
         random_seed = int(random.pop("seed", 0))
         if random and draws < 1:
             raise LocalizerError("random: needs `draws: N` (N >= 1)")
+        if not random and draws > 1:
+            raise LocalizerError("random: `draws` without a key to draw (repeat runs with `seeds`)")
         duplicate = sorted(set(grid) & set(random))
         if duplicate:
             raise LocalizerError(f"{', '.join(duplicate)}: in both grid and random")
@@ -347,6 +352,7 @@ def expand(spec: Spec, fingerprint: Callable[[str], str]) -> list[Case]:
         Naming the first case whose configuration is refused (unknown key or value).
     """
     cases: list[Case] = []
+    seen: set[str] = set()
     for point, (columns, changes) in enumerate(_grid_points(spec.grid)):
         for draw in range(spec.draws):
             drawn = {
@@ -370,9 +376,10 @@ def expand(spec: Spec, fingerprint: Callable[[str], str]) -> list[Case]:
                     raise LocalizerError(f"{input.label}: `initial: tracking` starts at the true pose; this input has none")
                 for seed in spec.seeds:
                     config = base.with_filter(seed=seed)
-                    identity = _identity(input, fingerprint, seed)
-                    cases.append(Case(len(cases), input, params, seed, initial, config,
-                                      case_key(identity, config, initial, seed)))
+                    key = case_key(_identity(input, fingerprint, seed), config, initial, seed)
+                    if key not in seen:  # a value listed twice is one case
+                        seen.add(key)
+                        cases.append(Case(len(cases), input, params, seed, initial, config, key))
     return cases
 
 
