@@ -70,6 +70,11 @@ def test_a_task_that_raises_is_an_outcome_with_its_traceback(executor):
     assert [o.value for o in outcomes if o.ok] == [0, 1, 3]
 
 
+def test_a_case_wider_than_the_local_ray_instance_is_refused(ray_local):
+    with RayExecutor() as engine, pytest.raises(LocalizerError, match="asks for 3 CPUs"):
+        list(engine.run([Task(fails, (0,), cpus=3)]))
+
+
 def test_local_processes_receive_the_shared_inputs_once_each():
     with LocalExecutor(2) as executor:
         outcomes = run_in_order(executor, [Task(holder, (Shared("a"),)) for _ in range(8)], {"a": np.zeros(10)})

@@ -283,6 +283,9 @@ class RayExecutor(Executor):
 
         if not tasks:
             return
+        widest = max(t.cpus for t in tasks)
+        if self.address is None and widest > self.cluster_cpus():  # would wait forever for a bigger node
+            raise LocalizerError(f"a case asks for {widest} CPUs; this Ray instance has {self.cluster_cpus()} (--jobs)")
         refs = {name: ray.put(value) for name, value in (shared or {}).items()}  # once, not per case
         remote = _remote_call()
         limit = self.jobs if self.jobs and self.address is not None else len(tasks)
