@@ -131,7 +131,7 @@ def test_a_case_that_raises_is_a_failed_row_and_the_others_run(ray_local, logs, 
 
 
 def test_every_case_is_checked_before_any_runs(tmp_path):
-    unknown_model = {**EIGHT, "grid": {"sensor_model": ["beam", "likelihood_field"]}}
+    unknown_model = {**EIGHT, "grid": {"sensor_model": ["beam", "sonar"]}}
     with pytest.raises(LocalizerError, match="sensor_model"):
         expand(parse_spec(unknown_model), lambda path: "digest")
     assert main(["sweep", str(_write(tmp_path / "bad.yaml", unknown_model)), "--out", str(tmp_path / "out"),
