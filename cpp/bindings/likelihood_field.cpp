@@ -3,6 +3,8 @@
 #include "bindings.hpp"
 #include "rangelib/likelihood_field.hpp"
 
+#include <algorithm>
+#include <cstdint>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -84,6 +86,19 @@ log : bool
     Return ``squash * log L`` (default) instead of ``L ** squash``.
 threads : int
     Worker threads, 0 = all cores. Results do not depend on it.
+beam_skip : (float, float, float), optional
+    AMCL's beam skipping (its ``likelihood_field_prob`` with ``do_beamskip``):
+    ``(beam_skip_distance, beam_skip_threshold, beam_skip_error_threshold)``, e.g.
+    ``(0.5, 0.3, 0.9)``. A used beam is explained by a pose when its endpoint's distance (as
+    ``distance`` gives it) is below ``beam_skip_distance`` metres (an endpoint at ``max_dist``
+    or off the map explains nothing); it is kept when more than ``beam_skip_threshold`` of the
+    N poses explain it, and left out of every pose's sum otherwise, unless at least
+    ``beam_skip_error_threshold`` of the used beams would be left out: then all are kept (the
+    poses are probably in the wrong place). Two passes over the poses, no (N, K) array; the
+    weights equal this call's without ``beam_skip`` on the kept beams alone. Default: none.
+skipped : ndarray, shape (K,), bool, optional
+    Filled with True for each beam left out (False for the others and for unused beams;
+    all False without ``beam_skip``).
 out : ndarray, shape (N,), float64, optional
     Array to fill (C-contiguous).
 
@@ -140,7 +155,8 @@ void bind_likelihood_field(py::module_& m) {
            [](const LikelihoodField& self, const py::object& poses_obj,
               const py::object& angles_obj, const py::object& ranges_obj, double sigma_hit,
               double z_hit, double z_rand, double range_max, const Triple& laser, double squash,
-              bool log, int threads, const py::object& out_obj) {
+              bool log, int threads, const py::object& out_obj, const py::object& skip_obj,
+              const py::object& skipped_obj) {
              const DoubleArray poses = poses_array(poses_obj);
              const DoubleArray angles = vector_array(angles_obj, "angles");
              const DoubleArray ranges = vector_array(ranges_obj, "ranges");
@@ -151,17 +167,42 @@ void bind_likelihood_field(py::module_& m) {
              const LikelihoodFieldParams params{sigma_hit, z_hit, z_rand, range_max,
                                                 to_pose(laser), squash, log};
              check_params(params);
+             const bool skipping = !skip_obj.is_none();
+             BeamSkipParams skip;
+             if (skipping) {
+               const Triple t = skip_obj.cast<Triple>();
+               skip = {t[0], t[1], t[2]};
+               check_params(skip);
+             }
+             std::uint8_t* skipped = nullptr;
+             if (!skipped_obj.is_none()) {
+               if (!py::isinstance<py::array_t<bool>>(skipped_obj))
+                 throw py::type_error("skipped must be a bool ndarray");
+               auto a = skipped_obj.cast<py::array>();
+               if (a.ndim() != 1 || std::size_t(a.shape(0)) != k ||
+                   !(a.flags() & py::array::c_style) || !a.writeable())
+                 throw py::value_error("skipped must be a writable C-contiguous bool array of "
+                                       "shape (" + std::to_string(k) + ",), got " + shape_of(a));
+               skipped = static_cast<std::uint8_t*>(a.mutable_data());
+             }
              return with_output(weights_output(out_obj, py::ssize_t(n)), {py::ssize_t(n)}, [&](auto* w) {
-               if constexpr (std::is_same_v<std::remove_pointer_t<decltype(w)>, double>)
-                 self.eval_sensor_model(poses.data(), n, angles.data(), ranges.data(), k, params,
-                                        w, threads);
+               if constexpr (std::is_same_v<std::remove_pointer_t<decltype(w)>, double>) {
+                 if (skipping) {
+                   self.eval_sensor_model(poses.data(), n, angles.data(), ranges.data(), k,
+                                          params, skip, w, skipped, threads);
+                 } else {
+                   if (skipped) std::fill(skipped, skipped + k, std::uint8_t(0));
+                   self.eval_sensor_model(poses.data(), n, angles.data(), ranges.data(), k,
+                                          params, w, threads);
+                 }
+               }
              });
            },
            py::arg("poses"), py::arg("angles"), py::arg("ranges"), py::kw_only(),
            py::arg("sigma_hit"), py::arg("z_hit"), py::arg("z_rand"), py::arg("range_max"),
            py::arg("laser_pose") = Triple{0.0, 0.0, 0.0}, py::arg("squash") = 1.0,
            py::arg("log") = true, py::arg("threads") = 0, py::arg("out") = py::none(),
-           kSensorDoc);
+           py::arg("beam_skip") = py::none(), py::arg("skipped") = py::none(), kSensorDoc);
 }
 
 }  // namespace rangelib::bindings

@@ -40,6 +40,18 @@ void weigh_block(const FieldLookup& f, const LaserBlock& b, std::size_t count, c
   weigh_block_scalar(f, b, count, ex, ey, k, acc);
 }
 
+/// Pass 1's inner loop: the vector path where weigh_block has one.
+void count_block(const FieldLookup& f, const LaserBlock& b, std::size_t count, const double* ex,
+                 const double* ey, std::size_t k, std::uint16_t below, std::uint32_t* hits) {
+#if defined(__AVX2__) && defined(__FMA__)
+  if (f.wb <= kMaxSimdSide && f.hb <= kMaxSimdSide) {
+    count_block_avx2(f, b, count, ex, ey, k, below, hits);
+    return;
+  }
+#endif
+  count_block_scalar(f, b, count, ex, ey, k, below, hits);
+}
+
 std::string num(double v) {
   std::ostringstream s;
   s << v;
@@ -85,6 +97,17 @@ void check_params(const LikelihoodFieldParams& p) {
       !std::isfinite(p.laser_pose.theta))
     throw std::invalid_argument("laser_pose must be finite, got (" + num(p.laser_pose.x) + ", " +
                                 num(p.laser_pose.y) + ", " + num(p.laser_pose.theta) + ")");
+}
+
+void check_params(const BeamSkipParams& p) {
+  if (!std::isfinite(p.distance) || !(p.distance >= 0.0))
+    throw std::invalid_argument("beam_skip_distance must be non-negative and finite, got " +
+                                num(p.distance));
+  if (!(p.threshold >= 0.0 && p.threshold <= 1.0))
+    throw std::invalid_argument("beam_skip_threshold must be in [0, 1], got " + num(p.threshold));
+  if (!(p.error_threshold >= 0.0 && p.error_threshold <= 1.0))
+    throw std::invalid_argument("beam_skip_error_threshold must be in [0, 1], got " +
+                                num(p.error_threshold));
 }
 
 struct LikelihoodField::TableCache {
@@ -181,61 +204,171 @@ void LikelihoodField::distance(const double* xy, std::size_t m, double* out) con
   }
 }
 
-void LikelihoodField::eval_sensor_model(const double* poses, std::size_t n, const double* angles,
-                                        const double* ranges, std::size_t k,
-                                        const LikelihoodFieldParams& params, double* out,
-                                        int threads) const {
-  check_params(params);
-  const std::shared_ptr<const std::vector<double>> table = table_for(params);
-  const OccupancyGrid& g = *grid_;
-  const ScanEndpoints scan = scan_endpoints(angles, ranges, k, params.range_max, g.resolution());
-  if (!scan.finite) {
-    for (std::size_t i = 0; i < n; ++i) out[i] = kNaN;
-    return;
+/// Laser poses of blocks of robot poses in the biased grid frame.
+class LikelihoodField::PoseFrame {
+ public:
+  PoseFrame(const OccupancyGrid& g, const Pose2& laser) : o_(laser) {
+    // The laser's grid heading is the pose's heading turned by beta: one sine and cosine a pose.
+    const double beta = g.world_to_grid_angle(o_.theta);
+    cb_ = std::cos(beta);
+    sb_ = std::sin(beta);
+    // world_to_grid is affine: its coefficients, taken from it once, let a block's poses go
+    // through it in vector lanes (called per pose, it cost a fifth of the call: Eigen packs its
+    // result's two halves through memory, a store-forwarding stall each time).
+    t_ = g.world_to_grid({0.0, 0.0});
+    ax_ = g.world_to_grid({1.0, 0.0}) - t_;
+    ay_ = g.world_to_grid({0.0, 1.0}) - t_;
   }
+
+  /// Fills `block` with poses [b0, b0 + count) (count > 0), valid[i] = pose finite; lanes
+  /// past count and non-finite poses get NaN positions, which land on the ring.
+  void fill(const double* poses, std::size_t b0, std::size_t count, LaserBlock& block,
+            bool* valid) const {
+    alignas(64) double x[LaserBlock::kSize], y[LaserBlock::kSize], heading[LaserBlock::kSize];
+    for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {
+      const double* p = poses + 3 * (b0 + std::min(i, count - 1));
+      valid[i] = i < count && std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+      x[i] = valid[i] ? p[0] : kNaN;
+      y[i] = valid[i] ? p[1] : kNaN;
+      heading[i] = valid[i] ? p[2] : 0.0;
+    }
+    sincos_many(heading, LaserBlock::kSize, block.c, block.s);
+    for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {  // no branches: it vectorizes
+      const double c = block.c[i], s = block.s[i];
+      const double lx = x[i] + (c * o_.x - s * o_.y), ly = y[i] + (s * o_.x + c * o_.y);
+      block.x[i] = (t_.x() + (ax_.x() * lx + ay_.x() * ly)) + 1.0;  // biased onto the ring
+      block.y[i] = (t_.y() + (ax_.y() * lx + ay_.y() * ly)) + 1.0;
+      block.c[i] = c * cb_ - s * sb_;
+      block.s[i] = s * cb_ + c * sb_;
+    }
+  }
+
+ private:
+  Pose2 o_;
+  double cb_ = 1.0, sb_ = 0.0;
+  Eigen::Vector2d t_, ax_, ay_;
+};
+
+void LikelihoodField::weigh(const double* poses, std::size_t n, const std::vector<double>& ex,
+                            const std::vector<double>& ey, const LikelihoodFieldParams& params,
+                            double* out, int threads) const {
+  const std::shared_ptr<const std::vector<double>> table = table_for(params);
   const FieldLookup f = lookup(table->data());
-  const Pose2 o = params.laser_pose;
-  // The laser's grid heading is the pose's heading turned by beta: one sine and cosine a pose.
-  const double beta = g.world_to_grid_angle(o.theta);
-  const double cb = std::cos(beta), sb = std::sin(beta);
-  // world_to_grid is affine: its coefficients, taken from it once, let a block's poses go
-  // through it in vector lanes (called per pose, it cost a fifth of the call: Eigen packs its
-  // result's two halves through memory, a store-forwarding stall each time).
-  const Eigen::Vector2d t = g.world_to_grid({0.0, 0.0});
-  const Eigen::Vector2d ax = g.world_to_grid({1.0, 0.0}) - t, ay = g.world_to_grid({0.0, 1.0}) - t;
-  const double* ex = scan.ex.data();
-  const double* ey = scan.ey.data();
-  const std::size_t beams = scan.ex.size();
+  const PoseFrame frame(*grid_, params.laser_pose);
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     LaserBlock block;
-    alignas(64) double acc[LaserBlock::kSize], x[LaserBlock::kSize], y[LaserBlock::kSize],
-        heading[LaserBlock::kSize];
+    alignas(64) double acc[LaserBlock::kSize];
     bool valid[LaserBlock::kSize];
     for (std::size_t b0 = b; b0 < e; b0 += LaserBlock::kSize) {
       const std::size_t count = std::min(LaserBlock::kSize, e - b0);
-      for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {
-        const double* p = poses + 3 * (b0 + std::min(i, count - 1));
-        valid[i] = i < count && std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
-        x[i] = valid[i] ? p[0] : kNaN;  // a NaN position lands on the ring
-        y[i] = valid[i] ? p[1] : kNaN;
-        heading[i] = valid[i] ? p[2] : 0.0;
-      }
-      sincos_many(heading, LaserBlock::kSize, block.c, block.s);
-      for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {  // no branches: it vectorizes
-        const double c = block.c[i], s = block.s[i];
-        const double lx = x[i] + (c * o.x - s * o.y), ly = y[i] + (s * o.x + c * o.y);
-        block.x[i] = (t.x() + (ax.x() * lx + ay.x() * ly)) + 1.0;  // biased onto the ring
-        block.y[i] = (t.y() + (ax.y() * lx + ay.y() * ly)) + 1.0;
-        block.c[i] = c * cb - s * sb;
-        block.s[i] = s * cb + c * sb;
-      }
-      weigh_block(f, block, (count + 15) / 16 * 16, ex, ey, beams, acc);
+      frame.fill(poses, b0, count, block, valid);
+      weigh_block(f, block, (count + 15) / 16 * 16, ex.data(), ey.data(), ex.size(), acc);
       for (std::size_t i = 0; i < count; ++i) {
         const double ll = params.squash * acc[i];
         out[b0 + i] = !valid[i] ? kNaN : params.log ? ll : std::exp(ll);
       }
     }
   });
+}
+
+void LikelihoodField::eval_sensor_model(const double* poses, std::size_t n, const double* angles,
+                                        const double* ranges, std::size_t k,
+                                        const LikelihoodFieldParams& params, double* out,
+                                        int threads) const {
+  check_params(params);
+  const ScanEndpoints scan =
+      scan_endpoints(angles, ranges, k, params.range_max, grid_->resolution());
+  if (!scan.finite) {
+    std::fill(out, out + n, kNaN);
+    return;
+  }
+  weigh(poses, n, scan.ex, scan.ey, params, out, threads);
+}
+
+std::uint16_t LikelihoodField::first_not_below(double distance) const {
+  // The same distance as `distance` reports, so that its numbers predict the counts exactly.
+  const double res = grid_->resolution();
+  // Nothing at max_dist explains a beam, off the map included: min(distance, max_dist).
+  const double limit = std::min(distance, max_dist_);
+  std::uint16_t q = 0;
+  while (q < cap_ && std::min(std::sqrt(double(q)) * res, max_dist_) < limit) ++q;
+  return q;
+}
+
+void LikelihoodField::count_hits(const double* poses, std::size_t n,
+                                 const std::vector<double>& ex, const std::vector<double>& ey,
+                                 const Pose2& laser, std::uint16_t below, std::uint32_t* hits,
+                                 int threads) const {
+  const std::size_t k = ex.size();
+  const FieldLookup f = lookup(nullptr);
+  const PoseFrame frame(*grid_, laser);
+  std::mutex merge;
+  std::fill(hits, hits + k, 0u);
+  parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
+    // A chunk's own counters, added in under the lock: integer sums, so the order of the
+    // merges does not matter.
+    std::vector<std::uint32_t> local(k, 0u);
+    LaserBlock block;
+    bool valid[LaserBlock::kSize];
+    for (std::size_t b0 = b; b0 < e; b0 += LaserBlock::kSize) {
+      const std::size_t count = std::min(LaserBlock::kSize, e - b0);
+      frame.fill(poses, b0, count, block, valid);
+      count_block(f, block, (count + 15) / 16 * 16, ex.data(), ey.data(), k, below,
+                  local.data());
+    }
+    std::lock_guard<std::mutex> lock(merge);
+    for (std::size_t j = 0; j < k; ++j) hits[j] += local[j];
+  });
+}
+
+BeamSkipResult LikelihoodField::eval_sensor_model(const double* poses, std::size_t n,
+                                                  const double* angles, const double* ranges,
+                                                  std::size_t k,
+                                                  const LikelihoodFieldParams& params,
+                                                  const BeamSkipParams& skip, double* out,
+                                                  std::uint8_t* skipped, int threads) const {
+  check_params(params);
+  check_params(skip);
+  if (skipped) std::fill(skipped, skipped + k, std::uint8_t(0));
+  const ScanEndpoints scan =
+      scan_endpoints(angles, ranges, k, params.range_max, grid_->resolution());
+  BeamSkipResult result;
+  result.used = scan.ex.size();
+  if (!scan.finite) {
+    std::fill(out, out + n, kNaN);
+    return result;
+  }
+  if (n == 0) return result;
+  std::vector<std::uint32_t> hits(result.used);
+  count_hits(poses, n, scan.ex, scan.ey, params.laser_pose, first_not_below(skip.distance),
+             hits.data(), threads);
+  std::vector<char> keep(result.used);
+  std::size_t dropped = 0;
+  for (std::size_t j = 0; j < result.used; ++j) {
+    keep[j] = hits[j] / double(n) > skip.threshold;  // AMCL's strict comparison
+    dropped += !keep[j];
+  }
+  if (dropped == 0 || double(dropped) >= skip.error_threshold * double(result.used)) {
+    result.fallback = dropped > 0;
+    weigh(poses, n, scan.ex, scan.ey, params, out, threads);
+    return result;
+  }
+  result.skipped = dropped;
+  std::vector<double> ex, ey;
+  for (std::size_t j = 0; j < result.used; ++j) {
+    if (!keep[j]) continue;
+    ex.push_back(scan.ex[j]);
+    ey.push_back(scan.ey[j]);
+  }
+  if (skipped) {  // back from used beams to the scan's indices
+    std::size_t used = 0;
+    for (std::size_t j = 0; j < k; ++j) {
+      if (!(ranges[j] >= 0.0 && ranges[j] < params.range_max)) continue;
+      skipped[j] = !keep[used++];
+    }
+  }
+  weigh(poses, n, ex, ey, params, out, threads);
+  return result;
 }
 
 }  // namespace rangelib

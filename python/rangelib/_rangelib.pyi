@@ -133,4 +133,6 @@ class LikelihoodField:
         log: bool = True,
         threads: int = 0,
         out: npt.NDArray[np.float64] | None = None,
+        beam_skip: tuple[float, float, float] | None = None,
+        skipped: npt.NDArray[np.bool_] | None = None,
     ) -> npt.NDArray[np.float64]: ...

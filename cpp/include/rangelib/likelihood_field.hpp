@@ -28,6 +28,24 @@ struct LikelihoodFieldParams {
 /// Throws std::invalid_argument with a clear message unless `p` is usable.
 void check_params(const LikelihoodFieldParams& p);
 
+/// AMCL's beam skipping (`likelihood_field_prob`: `beam_skip_distance`, `beam_skip_threshold`,
+/// `beam_skip_error_threshold`).
+struct BeamSkipParams {
+  double distance = 0.5;  ///< metres (>= 0): an endpoint closer to an obstacle explains its beam
+  double threshold = 0.3;  ///< in [0, 1]: a beam is kept when more poses than this share explain it
+  double error_threshold = 0.9;  ///< in [0, 1]: at this share of beams skipped or more, none is
+};
+
+/// Throws std::invalid_argument with a clear message unless `p` is usable.
+void check_params(const BeamSkipParams& p);
+
+/// What beam skipping did with one scan.
+struct BeamSkipResult {
+  std::size_t used = 0;     ///< beams with a usable range (in [0, range_max))
+  std::size_t skipped = 0;  ///< of those, left out of the weights
+  bool fallback = false;    ///< some would have been skipped, too many: all were kept
+};
+
 /// The distance field of an occupancy grid and the likelihood field model over it.
 ///
 /// Each cell holds the squared distance, in cells, from its centre to the centre of the nearest
@@ -85,14 +103,42 @@ class LikelihoodField {
                          const double* ranges, std::size_t k, const LikelihoodFieldParams& params,
                          double* out, int threads) const;
 
+  /// eval_sensor_model with AMCL's beam skipping (its `likelihood_field_prob`), in two passes
+  /// over the poses and no N x K array. Pass 1 counts, per used beam, the poses whose endpoint
+  /// explains it: its distance d (as `distance` gives it) has d < min(skip.distance, max_dist), so
+  /// that an endpoint at max_dist, off the map or of a non-finite pose explains nothing. A beam is kept
+  /// when count / n > skip.threshold, else skipped; but when the skipped beams are at least
+  /// skip.error_threshold of the used beams (the poses are probably in the wrong place), every
+  /// used beam is kept (AMCL's rule; AMCL also counts its max-range beams among the skipped,
+  /// here only used beams count). Pass 2 is eval_sensor_model over the kept beams, in beam
+  /// order: the same bits as eval_sensor_model given only those beams. `skipped`: null, or k
+  /// bytes set to 1 for a skipped beam, 0 otherwise (unused beams too). The counts are integer
+  /// sums, so results do not depend on the thread count or the build's vector path. No beam is
+  /// skipped for n = 0 or when a used beam's angle is not finite (every weight NaN then).
+  BeamSkipResult eval_sensor_model(const double* poses, std::size_t n, const double* angles,
+                                   const double* ranges, std::size_t k,
+                                   const LikelihoodFieldParams& params, const BeamSkipParams& skip,
+                                   double* out, std::uint8_t* skipped, int threads) const;
+
   /// log p of each stored value q = 0 .. cap(): p = z_hit * N(d; 0, sigma_hit) +
   /// z_rand / range_max, d = min(sqrt(q) * resolution, max_dist) (d = max_dist at cap()).
   std::vector<double> log_likelihoods(const LikelihoodFieldParams& params) const;
 
  private:
+  class PoseFrame;
   struct TableCache;  // the last parameters' table: a filter weighs every scan with the same
   FieldLookup lookup(const double* log_p) const;
   std::shared_ptr<const std::vector<double>> table_for(const LikelihoodFieldParams& p) const;
+  /// The first stored value whose distance is not below `distance` (at most cap()).
+  std::uint16_t first_not_below(double distance) const;
+  /// The weights of the endpoints (ex, ey) (cells, laser frame), all finite.
+  void weigh(const double* poses, std::size_t n, const std::vector<double>& ex,
+             const std::vector<double>& ey, const LikelihoodFieldParams& params, double* out,
+             int threads) const;
+  /// hits[j] = poses whose endpoint j's stored value is below `below`.
+  void count_hits(const double* poses, std::size_t n, const std::vector<double>& ex,
+                  const std::vector<double>& ey, const Pose2& laser, std::uint16_t below,
+                  std::uint32_t* hits, int threads) const;
 
   std::shared_ptr<const OccupancyGrid> grid_;
   double max_dist_;

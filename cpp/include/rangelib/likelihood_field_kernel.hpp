@@ -60,4 +60,20 @@ inline void weigh_block_scalar(const FieldLookup& f, const LaserBlock& b, std::s
   }
 }
 
+/// hits[j] += the poses i < count whose endpoint j (as in weigh_block_scalar) has a stored
+/// value below `below`; a lane past the block's last pose lands on the ring and adds nothing
+/// as long as below <= the cap.
+inline void count_block_scalar(const FieldLookup& f, const LaserBlock& b, std::size_t count,
+                               const double* ex, const double* ey, std::size_t k,
+                               std::uint16_t below, std::uint32_t* hits) {
+  for (std::size_t i = 0; i < count; ++i) {
+    const double x = b.x[i], y = b.y[i], c = b.c[i], s = b.s[i];
+    for (std::size_t j = 0; j < k; ++j) {
+      const double gx = std::fma(-s, ey[j], std::fma(c, ex[j], x));
+      const double gy = std::fma(c, ey[j], std::fma(s, ex[j], y));
+      hits[j] += f.field[field_index(f, gx, gy)] < below;
+    }
+  }
+}
+
 }  // namespace rangelib

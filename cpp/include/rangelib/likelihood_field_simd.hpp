@@ -8,6 +8,7 @@
 #include <immintrin.h>
 
 #include <cstddef>
+#include <cstdint>
 
 namespace rangelib {
 
@@ -120,6 +121,36 @@ inline void weigh_block_avx2(const FieldLookup& f, const LaserBlock& b, std::siz
     }
     _mm256_storeu_pd(acc + i, a0);
     _mm256_storeu_pd(acc + i + 4, a1);
+  }
+}
+
+/// count_block_scalar in lanes of eight (the AVX-512 build uses it too: pass 1 reads the
+/// field only, no log_p gather to overlap).
+inline void count_block_avx2(const FieldLookup& f, const LaserBlock& b, std::size_t count,
+                             const double* ex, const double* ey, std::size_t k,
+                             std::uint16_t below, std::uint32_t* hits) {
+  const RingIndex ring(f);
+  const __m256i limit = _mm256_set1_epi32(below);
+  for (std::size_t i = 0; i < count; i += 8) {
+    const __m256d x0 = _mm256_load_pd(b.x + i), y0 = _mm256_load_pd(b.y + i),
+                  c0 = _mm256_load_pd(b.c + i), s0 = _mm256_load_pd(b.s + i);
+    const __m256d x1 = _mm256_load_pd(b.x + i + 4), y1 = _mm256_load_pd(b.y + i + 4),
+                  c1 = _mm256_load_pd(b.c + i + 4), s1 = _mm256_load_pd(b.s + i + 4);
+    for (std::size_t j = 0; j < k; ++j) {
+      const __m256d bx = _mm256_broadcast_sd(ex + j), by = _mm256_broadcast_sd(ey + j);
+      const auto cell = [&](__m256d x, __m256d y, __m256d c, __m256d s, __m128i& col,
+                            __m128i& row) {
+        col = _mm256_cvttpd_epi32(_mm256_fnmadd_pd(s, by, _mm256_fmadd_pd(c, bx, x)));
+        row = _mm256_cvttpd_epi32(_mm256_fmadd_pd(c, by, _mm256_fmadd_pd(s, bx, y)));
+      };
+      __m128i col0, row0, col1, row1;
+      cell(x0, y0, c0, s0, col0, row0);
+      cell(x1, y1, c1, s1, col1, row1);
+      const __m256i q =
+          gather_field(f, ring(_mm256_set_m128i(col1, col0), _mm256_set_m128i(row1, row0)));
+      const int mask = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(limit, q)));
+      hits[j] += std::uint32_t(__builtin_popcount(unsigned(mask)));
+    }
   }
 }
 
