@@ -45,6 +45,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="cmu: a CMU log; ros1: a ROS 1 .bag; ros2: a ROS 2 bag directory")
     parser.add_argument("--storage", choices=list(STORAGES), default="sqlite3", help="ROS 2 bag storage (default sqlite3)")
     parser.add_argument("--kidnap-at", type=float, metavar="T", help="teleport the robot to a random free pose at T s")
+    parser.add_argument("--obstacles", type=int, default=0, metavar="N",
+                        help="N boxes near the path that the scans see but the map does not have")
     parser.add_argument("--odometry-rate", type=float, default=40.0, help="odometry readings per second")
     parser.add_argument("--scan-rate", type=float, default=10.0, help="scans per second")
     parser.add_argument("--range-sigma", type=float, help="override the level's Gaussian range noise, metres")
@@ -66,6 +68,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         scan_rate=args.scan_rate,
         laser=LaserLayout(args.beams, args.fov, tuple(float(v) for v in args.laser_pose), args.range_max),
         kidnap_at=args.kidnap_at,
+        obstacles=args.obstacles,
     )
     overrides = {
         "sigma": args.range_sigma,

@@ -147,7 +147,11 @@ class ParticleFilter:
             total = weights.sum()
             self.weights = weights / total
             if self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
-                self.recovery.observe(best + np.log(total), int(np.isfinite(observed).sum()), self.sensor_model.squash)
+                # The beams the weights are products over: a model that skips beams says how many it kept.
+                beams = getattr(self.sensor_model, "beams_weighed", None)
+                if beams is None:
+                    beams = int(np.isfinite(observed).sum())
+                self.recovery.observe(best + np.log(total), beams, self.sensor_model.squash)
         self.ess = effective_sample_size(self.weights)
         if should_resample(self.ess, self.n, self.config.resampling.threshold):
             self.resample()

@@ -119,13 +119,15 @@ def simulate_and_localize(
     *,
     duration: float = 60.0,
     kidnap_at: float | None = None,
+    obstacles: int = 0,
     filter_overrides: dict[str, Any] | None = None,
     on_scan: Callable[[ReplayStep], None] | None = None,
     workdir: Path,
 ) -> tuple[Evaluation, ReplayResult, FilterConfig]:
-    """Simulate one drive (teleported at ``kidnap_at`` s, if given), localize it in one mode
-    (``on_scan`` sees every step), and evaluate the trajectory against the ground truth."""
-    sim_config = SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at)
+    """Simulate one drive (teleported at ``kidnap_at`` s, if given; with ``obstacles`` unmapped
+    boxes), localize it in one mode (``on_scan`` sees every step), and evaluate the trajectory
+    against the ground truth."""
+    sim_config = SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at, obstacles=obstacles)
     sim = simulate(map, sim_config, seed=seed)
     sim.write(workdir)
     overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {})}

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import rangelib
 from localizer.core.grid_map import Map
+from localizer.sim.obstacles import place_boxes
 from localizer.core.se2 import compose, relative, wrap_angle
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import CMU_LASER, write_cmu_log
@@ -178,6 +179,9 @@ class SimulationConfig:
     scan_noise : ScanNoise
     kidnap_at : float or None
         Time (s) at which the robot is teleported to a random free pose, unseen by the odometry.
+    obstacles : int
+        Boxes of ``obstacle_size`` metres placed near the path, in the world the scans are cast
+        in but not in the map (:func:`localizer.sim.obstacles.place_boxes`); 0 = none.
     """
 
     duration: float = 60.0
@@ -190,6 +194,8 @@ class SimulationConfig:
     odometry_noise: OdometryNoise = field(default_factory=lambda: NOISE_LEVELS["some"][0])
     scan_noise: ScanNoise = field(default_factory=lambda: NOISE_LEVELS["some"][1])
     kidnap_at: float | None = None
+    obstacles: int = 0
+    obstacle_size: float = 0.6
 
     @classmethod
     def with_noise(cls, level: str, **kwargs: object) -> SimulationConfig:
@@ -328,6 +334,8 @@ def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int 
         raise LocalizerError("duration, speed and max turn rate must be positive")
     if config.odometry_rate <= 0 or config.scan_rate <= 0:
         raise LocalizerError("odometry and scan rates must be positive")
+    if config.obstacles < 0 or not config.obstacle_size > 0:
+        raise LocalizerError(f"obstacles must be >= 0 and obstacle_size > 0 metres, got {config.obstacles}, {config.obstacle_size}")
     rng = np.random.default_rng(seed)
     roadmap = Roadmap.build(map, config.clearance)
     odometry_times = np.arange(0.0, config.duration, 1.0 / config.odometry_rate)
@@ -358,7 +366,11 @@ def simulate(map: Map, config: SimulationConfig = SimulationConfig(), seed: int 
     odometry = _accumulate(reported)
 
     laser = config.laser
-    caster = rangelib.Bresenham(map.grid, laser.max_range)
+    world = map.grid
+    if config.obstacles > 0:  # their own generator: the drive and the noise stay the same
+        boxes = place_boxes(map, truth[:, :2], config.obstacles, config.obstacle_size, np.random.default_rng([seed, 1]))
+        world = rangelib.OccupancyGrid(boxes, map.resolution, map.origin)
+    caster = rangelib.Bresenham(world, laser.max_range)
     exact = caster.calc_range_repeat_angles(compose(truth[is_scan], np.asarray(laser.offset, float)), laser.angles()).astype(float)
     ranges = config.scan_noise.apply(exact, laser.max_range, rng)
     return Simulation(times, is_scan, truth, odometry, ranges, config)

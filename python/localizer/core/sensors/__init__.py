@@ -8,7 +8,9 @@ ray-casting settings; it gives each particle the log-likelihood of a scan::
     log_w = model.log_weights(poses (N, 3), ranges (K,), angles (K,), laser_pose (3,))  # (N,)
 
 ``model.squash`` is the exponent its log-likelihoods carry (augmented MCL's per-beam average
-undoes it). Adding a model is one module here and one entry in :data:`SENSOR_MODELS`.
+undoes it). A model that leaves some beams out of the weights (``likelihood_field_prob``'s beam
+skipping) also has ``beams_weighed``, the count of beams its last ``log_weights`` summed over,
+which that average then divides by instead of the count of finite readings. Adding a model is one module here and one entry in :data:`SENSOR_MODELS`.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from localizer.core.params import Params
 from localizer.core.sensors.beam import BeamModel, BeamParams
 from localizer.core.sensors.likelihood_field import LikelihoodFieldModel, LikelihoodFieldParams
+from localizer.core.sensors.likelihood_field_prob import LikelihoodFieldProbModel, LikelihoodFieldProbParams
 
 
 class SensorModel(Protocol):
@@ -45,4 +48,5 @@ class SensorModelEntry:
 SENSOR_MODELS: dict[str, SensorModelEntry] = {
     "beam": SensorModelEntry(BeamParams, BeamModel),
     "likelihood_field": SensorModelEntry(LikelihoodFieldParams, LikelihoodFieldModel),
+    "likelihood_field_prob": SensorModelEntry(LikelihoodFieldProbParams, LikelihoodFieldProbModel),
 }
