@@ -133,6 +133,8 @@ class LikelihoodField:
         log: bool = True,
         threads: int = 0,
         out: npt.NDArray[np.float64] | None = None,
+        beam_skip: tuple[float, float, float] | None = None,
+        skipped: npt.NDArray[np.bool_] | None = None,
     ) -> npt.NDArray[np.float64]: ...
 
 class LogOddsGrid:

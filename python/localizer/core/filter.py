@@ -167,7 +167,9 @@ class ParticleFilter:
         model = self.sensor_model  # raises without a range_max
         observed, beam_angles = self.config.scan.select(ranges, angles, range_min, self.max_range)
         log_w = model.log_weights(self.particles, observed, beam_angles, laser_pose)
-        self._weigh(log_w, int(np.isfinite(observed).sum()), self.sensor_model.squash)
+        # The beams the weights are products over: a model that skips beams says how many it kept.
+        beams = getattr(self.sensor_model, "beams_weighed", None)
+        self._weigh(log_w, int(np.isfinite(observed).sum()) if beams is None else beams, self.sensor_model.squash)
 
     def update_landmarks(
         self, ranges: np.ndarray, bearings: np.ndarray, ids: np.ndarray, *, sensor_pose: np.ndarray = np.zeros(3)

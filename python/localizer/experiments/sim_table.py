@@ -115,10 +115,11 @@ class Row:
 
 
 def simulate_drive(map: Map, noise: str, seed: int, *, duration: float = 60.0, kidnap_at: float | None = None,
-                   workdir: Path) -> Simulation:
-    """Simulate one drive (teleported at ``kidnap_at`` s, if given) and write it into ``workdir``
-    (``log.log``, ``ground_truth.tum``, :meth:`Simulation.write`)."""
-    sim = simulate(map, SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at), seed=seed)
+                   obstacles: int = 0, workdir: Path) -> Simulation:
+    """Simulate one drive (teleported at ``kidnap_at`` s, if given; with ``obstacles`` unmapped
+    boxes) and write it into ``workdir`` (``log.log``, ``ground_truth.tum``, :meth:`Simulation.write`)."""
+    config = SimulationConfig.with_noise(noise, duration=duration, kidnap_at=kidnap_at, obstacles=obstacles)
+    sim = simulate(map, config, seed=seed)
     sim.write(workdir)
     return sim
 
@@ -166,13 +167,15 @@ def simulate_and_localize(
     *,
     duration: float = 60.0,
     kidnap_at: float | None = None,
+    obstacles: int = 0,
     filter_overrides: dict[str, Any] | None = None,
     on_scan: Callable[[ReplayStep], None] | None = None,
     workdir: Path,
 ) -> tuple[Evaluation, ReplayResult, FilterConfig]:
-    """Simulate one drive (teleported at ``kidnap_at`` s, if given), localize it in one mode with
-    the table's filter (``on_scan`` sees every step), and evaluate the trajectory against the ground truth."""
-    sim = simulate_drive(map, noise, seed, duration=duration, kidnap_at=kidnap_at, workdir=workdir)
+    """Simulate one drive (teleported at ``kidnap_at`` s, if given; with ``obstacles`` unmapped
+    boxes), localize it in one mode with the table's filter (``on_scan`` sees every step), and
+    evaluate the trajectory against the ground truth."""
+    sim = simulate_drive(map, noise, seed, duration=duration, kidnap_at=kidnap_at, obstacles=obstacles, workdir=workdir)
     config = table_config(sim, mode, seed, filter_overrides)
     evaluation, result = localize_drive(map, sim, config, mode, workdir=workdir, on_scan=on_scan)
     return evaluation, result, config

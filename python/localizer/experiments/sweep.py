@@ -33,7 +33,7 @@ from localizer.errors import LocalizerError
 from localizer.eval.evaluate import evaluate
 from localizer.eval.scan_fit import ScanFit
 from localizer.experiments.executor import Executor, Outcome, Shared, Task
-from localizer.experiments.sim_table import localize_drive, simulate_drive, tracking_start
+from localizer.experiments.sim_table import localize_drive, simulate_drive
 from localizer.experiments.sweep_results import write_outputs
 from localizer.experiments.sweep_spec import Case, LogInput, SimInput, Spec, expand
 from localizer.io.cmu_log import read_cmu_log
