@@ -12,6 +12,17 @@ endif()
 option(RANGELIB_NATIVE "Optimize for the building machine (-march=native)" ON)
 option(RANGELIB_PYTHON "Build the pybind11 module" ON)
 option(RANGELIB_BENCHMARKS "Build the Google Benchmark microbenchmarks" OFF)
+# Sanitizers to build with, e.g. "address,undefined" or "thread" (CI's sanitizer runs): then
+# -O1 -g, and no LTO or stripping, which would hide or fight them.
+set(RANGELIB_SANITIZE "" CACHE STRING "Sanitizers (-fsanitize=...) for the library and module")
+if(RANGELIB_SANITIZE)
+  set(CMAKE_CXX_FLAGS_RELEASE "-DNDEBUG")
+  set(rangelib_optimize -O1 -g -fno-omit-frame-pointer -fsanitize=${RANGELIB_SANITIZE})
+  set(rangelib_module_extras NO_EXTRAS)
+else()
+  set(rangelib_optimize -O3)
+  set(rangelib_module_extras)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
@@ -29,7 +40,13 @@ add_library(rangelib STATIC
 set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 target_include_directories(rangelib PUBLIC cpp/include)
 target_link_libraries(rangelib PUBLIC Eigen3::Eigen Threads::Threads)
-target_compile_options(rangelib PUBLIC -O3 -Wall -Wextra -Wpedantic)
+# No floating-point contraction: where GCC fused a multiply-add depended on the inlining
+# context, so one ray's range differed between calls (a start point on a cell edge fell on
+# either side of it); the kernels that want a fused multiply-add ask for it (std::fma).
+target_compile_options(rangelib PUBLIC ${rangelib_optimize} -ffp-contract=off -Wall -Wextra -Wpedantic)
+if(RANGELIB_SANITIZE)
+  target_link_options(rangelib PUBLIC -fsanitize=${RANGELIB_SANITIZE})
+endif()
 if(RANGELIB_NATIVE)
   target_compile_options(rangelib PUBLIC -march=native)
 endif()
@@ -37,7 +54,7 @@ endif()
 if(RANGELIB_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_rangelib
+  pybind11_add_module(_rangelib ${rangelib_module_extras}
     cpp/bindings/module.cpp
     cpp/bindings/arrays.cpp
     cpp/bindings/grid.cpp

@@ -8,6 +8,21 @@ std::string shape_of(const py::array& a) {
   return s + (a.ndim() == 1 ? ",)" : ")");
 }
 
+double real_number(const py::handle& obj, const char* name) {
+  if (!PyUnicode_Check(obj.ptr()) && !PyBytes_Check(obj.ptr())) {
+    const double v = PyFloat_AsDouble(obj.ptr());
+    if (!(v == -1.0 && PyErr_Occurred())) return v;
+    PyErr_Clear();
+  }
+  throw py::type_error(std::string(name) + " must be a real number, got " +
+                       std::string(py::str(py::type::of(obj).attr("__name__"))));
+}
+
+std::optional<double> optional_real_number(const py::handle& obj, const char* name) {
+  if (obj.is_none()) return std::nullopt;
+  return real_number(obj, name);
+}
+
 DoubleArray real_array(const py::handle& obj, const char* name) {
   py::array a = py::array::ensure(obj);
   const char kind = a ? a.dtype().kind() : 'O';

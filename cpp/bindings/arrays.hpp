@@ -11,6 +11,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,12 @@ inline std::shared_ptr<const OccupancyGrid> const_grid(const std::shared_ptr<Occ
 
 /// A shape as numpy prints it: "(3,)", "(4, 2)".
 std::string shape_of(const py::array& a);
+
+/// `obj` as a double if it is a real number (Python or numpy, not a string), else a one-line
+/// TypeError naming the argument `name`.
+double real_number(const py::handle& obj, const char* name);
+/// real_number, or none for None.
+std::optional<double> optional_real_number(const py::handle& obj, const char* name);
 
 /// `obj` as a C-contiguous float64 array, if it holds real numbers (float or integer).
 DoubleArray real_array(const py::handle& obj, const char* name);

@@ -34,13 +34,24 @@ theta_bins : int
     Heading bins over the full turn (>= 1). The default is the accurate operating point; 108
     is the CDDT paper's (and range_libc's) setting.
 prune : bool
-    Prune at once (see ``prune``).)")
+    Prune at once (see ``prune``).
+max_bytes : int
+    Memory budget: when the structure's line table alone (``build_bytes``) needs more,
+    ValueError is raised before anything is built. Default 4 GiB.
+
+Every method may be called from several Python threads at once, ``prune`` too: queries in
+flight finish on the unpruned structure, later ones use the pruned one.)")
       .def(py::init([](const std::shared_ptr<OccupancyGrid>& g, double max_range, int theta_bins,
-                       bool prune) {
+                       bool prune, std::size_t max_bytes) {
              py::gil_scoped_release release;
-             return CDDT(const_grid(g), max_range, theta_bins, prune);
+             return CDDT(const_grid(g), max_range, theta_bins, prune, max_bytes);
            }), py::arg("grid"), py::arg("max_range"),
-           py::arg("theta_bins") = CDDT::kDefaultThetaBins, py::arg("prune") = false)
+           py::arg("theta_bins") = CDDT::kDefaultThetaBins, py::arg("prune") = false,
+           py::arg("max_bytes") = CDDT::kDefaultMaxBytes)
+      .def_static("build_bytes", [](const std::shared_ptr<OccupancyGrid>& g, int theta_bins) {
+             return CDDT::build_bytes(checked_grid(const_grid(g)), theta_bins);
+           }, py::arg("grid"), py::arg("theta_bins") = CDDT::kDefaultThetaBins,
+           "The least bytes a build needs (its line table), compared with ``max_bytes``.")
       .def("prune", [](CDDT& self, const py::object& free_obj) -> CDDT& {
              std::vector<std::uint8_t> free;
              if (!free_obj.is_none()) {
@@ -77,23 +88,29 @@ CDDT
              self.save(path.string());
            }, py::arg("path"), R"(Writes the structure to ``path`` (with the grid's shape, resolution,
 origin and a hash of its cells, so that ``load`` can refuse another grid).)")
-      .def_static("load", [](const std::filesystem::path& path, const std::shared_ptr<OccupancyGrid>& g) {
-             return CDDT::load(path.string(), const_grid(g));
-           }, py::arg("path"), py::arg("grid"), R"(Loads a structure written by ``save``.
+      .def_static("load", [](const std::filesystem::path& path, const std::shared_ptr<OccupancyGrid>& g,
+                             std::size_t max_bytes) {
+             py::gil_scoped_release release;
+             return CDDT::load(path.string(), const_grid(g), max_bytes);
+           }, py::arg("path"), py::arg("grid"), py::arg("max_bytes") = CDDT::kDefaultMaxBytes,
+           R"(Loads a structure written by ``save``.
 
 Parameters
 ----------
 path : str or os.PathLike
 grid : OccupancyGrid
     The grid it was built for.
+max_bytes : int
+    Memory budget, as for the constructor, checked from the file's header before its arrays
+    are read.
 
 Raises
 ------
 ValueError
-    The file is not a CDDT file, or was built for a grid of another shape, resolution,
-    origin or content.
+    The file is not a CDDT file, is corrupt, was built for a grid of another shape,
+    resolution, origin or content, or needs more than ``max_bytes``; the message names it.
 OSError
-    The file cannot be read.)");
+    The file cannot be read (FileNotFoundError, IsADirectoryError, ... as its errno says).)");
 
 }
 

@@ -37,7 +37,7 @@ max_bytes : int
            py::arg("theta_bins") = GiantLUT::kDefaultThetaBins,
            py::arg("max_bytes") = GiantLUT::kDefaultMaxBytes)
       .def_static("build_bytes", [](const std::shared_ptr<OccupancyGrid>& g, int theta_bins) {
-             return GiantLUT::build_bytes(*g, theta_bins);
+             return GiantLUT::build_bytes(checked_grid(const_grid(g)), theta_bins);
            }, py::arg("grid"), py::arg("theta_bins") = GiantLUT::kDefaultThetaBins,
            "Bytes a build needs (table plus scratch), compared with ``max_bytes``.")
       .def_property_readonly("theta_bins", &GiantLUT::theta_bins, "Heading bins over the full turn.")

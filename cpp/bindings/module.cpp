@@ -15,7 +15,14 @@ PYBIND11_MODULE(_rangelib, m) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const rangelib::FileError& e) {
-      PyErr_SetString(PyExc_OSError, e.what());
+      if (e.errno_value == 0) {
+        PyErr_SetString(PyExc_OSError, e.what());
+        return;
+      }
+      // OSError(errno, message, filename) is the subclass its errno names (IsADirectoryError).
+      const py::object error = py::reinterpret_borrow<py::object>(PyExc_OSError)(
+          e.errno_value, e.what(), e.path);
+      PyErr_SetObject(reinterpret_cast<PyObject*>(Py_TYPE(error.ptr())), error.ptr());
     }
   });
   bind_sensor_table(m);

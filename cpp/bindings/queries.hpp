@@ -142,8 +142,8 @@ py::class_<M> bind_queries(py::module_& m, const char* name, const char* doc) {
       .def("eval_sensor_model",
            [](const M& self, const py::object& poses_obj, const py::object& angles_obj,
               const py::object& observed_obj, const py::object& table_obj,
-              std::optional<double> metres_per_cell, const Triple& sensor_offset, double squash,
-              bool log, const py::object& out, int threads) {
+              const py::object& metres_per_cell, const Triple& sensor_offset,
+              const py::object& squash, bool log, const py::object& out, int threads) {
              const DoubleArray poses = poses_array(poses_obj);
              const DoubleArray angles = vector_array(angles_obj, "angles");
              const DoubleArray observed = vector_array(observed_obj, "observed");
@@ -155,7 +155,9 @@ py::class_<M> bind_queries(py::module_& m, const char* name, const char* doc) {
                                                ? &table_obj.cast<const SensorTable&>()
                                                : nullptr;
              const DoubleArray table = prepared ? DoubleArray() : table_array(table_obj);
-             const SensorModelParams params{metres_per_cell, to_pose(sensor_offset), squash, log};
+             const SensorModelParams params{
+                 optional_real_number(metres_per_cell, "metres_per_cell"), to_pose(sensor_offset),
+                 real_number(squash, "squash"), log};
              py::object o = out.is_none() ? py::object(py::array_t<double>(py::ssize_t(n))) : out;
              if (!py::isinstance<py::array_t<double>>(o) ||
                  !py::reinterpret_borrow<py::array>(o).dtype().is(py::dtype::of<double>()))

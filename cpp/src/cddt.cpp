@@ -1,5 +1,7 @@
 #include "rangelib/cddt.hpp"
 
+#include "rangelib/byte_size.hpp"
+#include "rangelib/corner.hpp"
 #include "rangelib/geometry.hpp"
 #include "rangelib/parallel.hpp"
 #include "rangelib/structure_file.hpp"
@@ -16,11 +18,39 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kTouch = 1e-4;  // chords this close come from cells sharing a boundary
 constexpr double kSMargin = 1.0;  // cells of coordinate range kept beyond the grid's corners
 
+/// Directions stored for `bins` heading bins: theta and theta + pi share one when they pair up.
+std::size_t directions_of(int bins) { return bins % 2 == 0 ? bins / 2 : bins; }
+
+/// The fewest lines a direction has: its lateral extent w |sin| + h |cos| is at least min(w, h).
+std::size_t min_lines_per_direction(const OccupancyGrid& g) {
+  return std::size_t(CDDT::kLinesPerCell) * std::size_t(std::min(g.width(), g.height()));
+}
+
+void check_budget(const OccupancyGrid& g, int theta_bins, std::size_t max_bytes) {
+  const std::size_t need = CDDT::build_bytes(g, theta_bins);
+  if (need > max_bytes)
+    throw std::invalid_argument(
+        "CDDT for a " + std::to_string(g.height()) + " x " + std::to_string(g.width()) +
+        " grid at theta_bins = " + std::to_string(theta_bins) + " needs at least " +
+        byte_size(need) + " (its line table), more than max_bytes = " + byte_size(max_bytes) +
+        "; use fewer theta_bins or a larger max_bytes");
+}
+
 }  // namespace
 
+std::size_t CDDT::build_bytes(const OccupancyGrid& grid, int theta_bins) {
+  const AngleBins bins(theta_bins);  // throws for a count it refuses
+  // Per line an offset and, while building, a count; per direction its Direction.
+  const double bytes =
+      double(directions_of(bins.count())) *
+      (double(min_lines_per_direction(grid)) * 2 * sizeof(std::uint32_t) + sizeof(Direction));
+  return bytes < 1.8e19 ? std::size_t(bytes) : std::numeric_limits<std::size_t>::max();
+}
+
 CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int theta_bins,
-           bool prune_now)
+           bool prune_now, std::size_t max_bytes)
     : Method(std::move(grid), max_range), bins_(theta_bins), occupied_(this->grid()) {
+  check_budget(this->grid(), theta_bins, max_bytes);
   lay_out_directions();
   build();
   if (prune_now) prune();
@@ -40,13 +70,13 @@ CDDT::CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range, int thet
             line_start_.back() == coords_.size() - 1;
   for (std::size_t i = 1; ok && i < line_start_.size(); ++i)
     ok = line_start_[i - 1] <= line_start_[i] && (line_start_[i] - line_start_[i - 1]) % 2 == 0;
-  if (!ok) throw std::invalid_argument("CDDT file is corrupt (its line table does not fit)");
+  if (!ok) throw std::invalid_argument("its line table does not fit the grid");
 }
 
 void CDDT::lay_out_directions() {
   const OccupancyGrid& g = grid();
   // theta and theta + pi share a direction when the bins pair up.
-  const int count = bins_.count() % 2 == 0 ? bins_.count() / 2 : bins_.count();
+  const int count = int(directions_of(bins_.count()));
   dirs_.clear();
   std::size_t first_line = 0;
   double extent = 1.0;  // of s over the grid, in cells, for the widest direction
@@ -109,8 +139,9 @@ void CDDT::build() {
         // The line is l * (-sin, cos) + t * (cos, sin); [t0, t1] is its chord through the cell.
         const Span chord = clip_to_box(-l * d.sin, l * d.cos, d.cos, d.sin,
                                        {double(c), c + 1.0, double(r), r + 1.0}, {-kInf, kInf});
-        if (chord.empty()) continue;
-        const double t0 = chord.t0, t1 = chord.t1;
+        // A line through a cell's corner touches it (within rounding: corner.hpp).
+        if (!(chord.t0 <= chord.t1 + kCorner)) continue;
+        const double t0 = chord.t0, t1 = std::max(chord.t0, chord.t1);
         std::vector<float>& line = lines[j];
         if (!line.empty() && t0 <= line.back() + kTouch)
           line.back() = std::max(line.back(), float(t1));  // touching cells: one interval
@@ -185,6 +216,9 @@ void CDDT::build() {
 }
 
 void CDDT::prune(const std::vector<std::uint8_t>& free) {
+  // Built aside from the arrays in use (only a change writes them, and this holds the only
+  // one), then swapped in with no query inside: queries in flight finish on the old ones.
+  const auto changing = gate_->changing();
   const OccupancyGrid& g = grid();
   const int h = g.height(), w = g.width();
   if (!free.empty() && free.size() != std::size_t(h) * w)
@@ -263,31 +297,45 @@ void CDDT::prune(const std::vector<std::uint8_t>& free) {
   }
   kept.push_back(0);  // sentinel
   kept.shrink_to_fit();
-  line_start_.assign(new_start.begin(), new_start.end());
-  coords_ = std::move(kept);
-  pruned_ = true;
+  decltype(line_start_) starts(new_start.begin(), new_start.end());
+  gate_->publish([&] {
+    line_start_.swap(starts);
+    coords_.swap(kept);
+    pruned_ = true;
+  });
 }
 
 std::size_t CDDT::memory_bytes() const {
+  const ChangeGate::Reading guard(*gate_);
   return coords_.size() * sizeof(Coord) + line_start_.size() * sizeof(std::uint32_t) +
          dirs_.size() * sizeof(Direction) + occupied_.memory_bytes();
 }
 
 void CDDT::save(const std::string& path) const {
+  const ChangeGate::Reading guard(*gate_);
   StructureWriter out(path, kKind, grid(), {max_range(), theta_bins(), pruned_ ? kPrunedFlag : 0});
   out.write(line_start_);
   out.write(coords_);
   out.close();
 }
 
-CDDT CDDT::load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid) {
-  if (!grid) throw std::invalid_argument("grid must not be None");
-  StructureReader in(path, kKind, *grid);
-  const StructureParams p = in.params();
-  std::vector<std::uint32_t> line_start = in.read<std::uint32_t>();
-  std::vector<Coord> coords = in.read<Coord>();
-  return CDDT(std::move(grid), p.max_range, p.theta_bins, (p.flags & kPrunedFlag) != 0,
-              std::move(line_start), std::move(coords));
+CDDT CDDT::load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid,
+                std::size_t max_bytes) {
+  const OccupancyGrid& g = checked_grid(grid);
+  StructureReader in(path, kKind, g);
+  return in.named([&] {
+    const StructureParams p = in.params();
+    if (p.flags & ~kPrunedFlag) throw std::invalid_argument("unknown flags in its header");
+    check_budget(g, p.theta_bins, max_bytes);  // before anything the header sizes
+    std::vector<std::uint32_t> line_start = in.read<std::uint32_t>();
+    // The file bounds the work a patched header can cause: every direction has its lines.
+    if (line_start.size() / directions_of(p.theta_bins) < min_lines_per_direction(g))
+      throw std::invalid_argument("its line table is too short for theta_bins = " +
+                                  std::to_string(p.theta_bins));
+    std::vector<Coord> coords = in.read<Coord>();
+    return CDDT(std::move(grid), p.max_range, p.theta_bins, (p.flags & kPrunedFlag) != 0,
+                std::move(line_start), std::move(coords));
+  });
 }
 
 }  // namespace rangelib

@@ -1,5 +1,7 @@
 #include "rangelib/giant_lut.hpp"
 
+#include "rangelib/byte_size.hpp"
+#include "rangelib/corner.hpp"
 #include "rangelib/geometry.hpp"
 #include "rangelib/parallel.hpp"
 #include "rangelib/structure_file.hpp"
@@ -14,8 +16,6 @@ namespace {
 constexpr char kKind[] = "GIANTLUT";
 constexpr int kChunk = 16;  // headings swept together before they are interleaved into the table
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-std::string megabytes(std::size_t bytes) { return std::to_string(bytes >> 20) + " MiB"; }
 
 }  // namespace
 
@@ -32,8 +32,10 @@ GiantLUT::GiantLUT(std::shared_ptr<const OccupancyGrid> grid, double max_range, 
 
 std::size_t GiantLUT::build_bytes(const OccupancyGrid& grid, int theta_bins) {
   const int bins = AngleBins(theta_bins).count();  // throws for a count it refuses
-  const std::size_t cells = std::size_t(grid.height()) * std::size_t(grid.width());
-  return cells * (std::size_t(bins) + std::min(bins, kChunk)) * sizeof(std::uint16_t);
+  const double cells = double(grid.height()) * grid.width();
+  const double bytes = cells * (double(bins) + std::min(bins, kChunk)) * sizeof(std::uint16_t);
+  // Saturated: a count past size_t is over any budget, not a small wrapped-around one.
+  return bytes < 1.8e19 ? std::size_t(bytes) : std::numeric_limits<std::size_t>::max();
 }
 
 void GiantLUT::set_up(std::size_t max_bytes) {
@@ -42,9 +44,9 @@ void GiantLUT::set_up(std::size_t max_bytes) {
   if (need > max_bytes)
     throw std::invalid_argument(
         "GiantLUT for a " + std::to_string(g.height()) + " x " + std::to_string(g.width()) +
-        " grid at theta_bins = " + std::to_string(bins_.count()) + " needs " + megabytes(need) +
+        " grid at theta_bins = " + std::to_string(bins_.count()) + " needs " + byte_size(need) +
         " (2 bytes per cell and bin, plus the build's scratch), more than max_bytes = " +
-        megabytes(max_bytes) + "; use fewer theta_bins, a larger max_bytes, or CDDT");
+        byte_size(max_bytes) + "; use fewer theta_bins, a larger max_bytes, or CDDT");
   heading_.resize(bins_.count());
   for (int k = 0; k < bins_.count(); ++k)
     heading_[k] = {std::cos(bins_.angle(k)), std::sin(bins_.angle(k))};
@@ -94,7 +96,16 @@ void GiantLUT::sweep(int k, std::uint16_t* plane) const {
                           : std::uint16_t(std::clamp(std::round(range * scale_), 1.0, kBeyond - 1.0));
       }
       if (u_out >= length) break;
-      if (uc < ur) {
+      if (through_corner(uc, ur)) {
+        // Through a corner (corner.hpp): an occupied cell touched there is the obstacle ahead
+        // of the cells behind it; the walk goes on diagonally.
+        const auto blocked = [&](int rr, int cc) { return g.inside(rr, cc) && g.occupied(rr, cc); };
+        if (blocked(r, c + step_c) || blocked(r + step_r, c)) next = t_hi - u_out;
+        c += step_c;
+        r += step_r;
+        uc += dtc;
+        ur += dtr;
+      } else if (uc < ur) {
         c += step_c;
         uc += dtc;
       } else {
@@ -132,15 +143,17 @@ void GiantLUT::save(const std::string& path) const {
 
 GiantLUT GiantLUT::load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid,
                         std::size_t max_bytes) {
-  if (!grid) throw std::invalid_argument("grid must not be None");
-  StructureReader in(path, kKind, *grid);
-  const StructureParams p = in.params();
-  GiantLUT lut(std::move(grid), p.max_range, p.theta_bins, max_bytes, false);
-  const std::vector<std::uint16_t> table = in.read<std::uint16_t>();
-  lut.table_.assign(table.begin(), table.end());
-  if (lut.table_.size() != std::size_t(lut.grid().height()) * lut.grid().width() * p.theta_bins)
-    throw std::invalid_argument(path + " is corrupt (its table does not fit the grid)");
-  return lut;
+  StructureReader in(path, kKind, checked_grid(grid));
+  return in.named([&] {
+    const StructureParams p = in.params();
+    if (p.flags != 0) throw std::invalid_argument("unknown flags in its header");
+    GiantLUT lut(std::move(grid), p.max_range, p.theta_bins, max_bytes, false);  // the budget
+    const std::vector<std::uint16_t> table = in.read<std::uint16_t>();
+    if (table.size() != std::size_t(lut.grid().height()) * lut.grid().width() * p.theta_bins)
+      throw std::invalid_argument("its table does not fit the grid");
+    lut.table_.assign(table.begin(), table.end());
+    return lut;
+  });
 }
 
 }  // namespace rangelib

@@ -12,7 +12,9 @@
 #include <new>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace rangelib {
@@ -42,6 +44,22 @@ struct Job {
 
 thread_local bool in_worker = false;
 
+/// Starts a thread running f, detached or into `joinable`; false if the system refuses one
+/// (out of threads or memory): the callers go on with the threads they have.
+template <class F>
+bool start_thread(F&& f, bool detach, std::vector<std::thread>* joinable = nullptr) {
+  try {
+    std::thread t(std::forward<F>(f));
+    if (detach)
+      t.detach();
+    else
+      joinable->push_back(std::move(t));  // capacity reserved: cannot throw
+    return true;
+  } catch (const std::system_error&) {
+    return false;
+  }
+}
+
 /// Spins until done() or about `micros` have passed; true if done.
 template <class Done>
 bool spin_until(Done&& done, int micros) {
@@ -63,15 +81,17 @@ class Pool {
  public:
   std::mutex busy;
 
-  /// Runs `job` on the calling thread and `helpers` workers; returns when all have finished.
+  /// Runs `job` on the calling thread and up to `helpers` workers (as many as the system lets
+  /// it start); returns when all have finished.
   void run(Job& job, std::size_t helpers) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      while (workers_.size() < helpers) {
-        const std::size_t index = workers_.size();
-        workers_.emplace_back([this, index] { serve(index); });
-        workers_.back().detach();  // the pool lives until the process ends
+      while (workers_ < helpers) {
+        const std::size_t index = workers_;
+        if (!start_thread([this, index] { serve(index); }, true)) break;
+        ++workers_;
       }
+      helpers = std::min(helpers, workers_);
       job_ = &job;
       wanted_ = helpers;
       pending_ = helpers;
@@ -110,7 +130,7 @@ class Pool {
 
   std::mutex mutex_;  // guards job_ and wanted_, and orders the sleeps and wake-ups
   std::condition_variable wake_, done_;
-  std::vector<std::thread> workers_;
+  std::size_t workers_ = 0;  // started, detached: the pool lives until the process ends
   Job* job_ = nullptr;
   std::size_t wanted_ = 0;                  // workers the job asked for
   std::atomic<std::size_t> pending_{0};     // of those, the ones not finished
@@ -164,7 +184,9 @@ void parallel_for(std::size_t n, int threads,
     shared->run(job, t - 1);
   } else {  // the pool is busy (another caller, or a call from inside a job): threads of its own
     std::vector<std::thread> helpers;
-    for (std::size_t i = 1; i < t; ++i) helpers.emplace_back([&job] { job.work(); });
+    helpers.reserve(t - 1);
+    for (std::size_t i = 1; i < t; ++i)
+      if (!start_thread([&job] { job.work(); }, false, &helpers)) break;
     job.work();
     for (auto& h : helpers) h.join();
   }

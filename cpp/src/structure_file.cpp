@@ -1,7 +1,13 @@
 #include "rangelib/structure_file.hpp"
 
 #include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <limits>
+#include <system_error>
 
 namespace rangelib {
 namespace {
@@ -25,6 +31,19 @@ void copy_kind(char (&dst)[8], const char* kind) {
   std::memcpy(dst, kind, std::min(sizeof dst, std::strlen(kind)));
 }
 
+/// FileError for `path` with the errno of the failed call (if it set one).
+FileError file_error(const std::string& message, const std::string& path) {
+  return FileError(message, path, errno);
+}
+
+/// A directory opens as a stream on Linux and then reads as garbage: refused up front.
+void refuse_directory(const std::string& path, const char* doing) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw FileError("cannot " + std::string(doing) + " " + path + ": it is a directory", path,
+                    EISDIR);
+}
+
 }  // namespace
 
 std::uint64_t grid_hash(const OccupancyGrid& grid) {
@@ -41,8 +60,11 @@ std::uint64_t grid_hash(const OccupancyGrid& grid) {
 
 StructureWriter::StructureWriter(const std::string& path, const char* kind,
                                  const OccupancyGrid& grid, const StructureParams& params)
-    : path_(path), out_(path, std::ios::binary | std::ios::trunc) {
-  if (!out_) throw FileError("cannot open " + path + " for writing");
+    : path_(path) {
+  refuse_directory(path, "write a structure to");
+  errno = 0;
+  out_.open(path, std::ios::binary | std::ios::trunc);
+  if (!out_) throw file_error("cannot open " + path + " for writing", path);
   Header h{};
   std::memcpy(h.magic, kMagic, sizeof kMagic);
   copy_kind(h.kind, kind);
@@ -66,13 +88,16 @@ void StructureWriter::raw(const void* p, std::size_t bytes) {
 
 void StructureWriter::close() {
   out_.close();
-  if (!out_) throw FileError("failed writing " + path_);
+  if (!out_) throw file_error("failed writing " + path_, path_);
 }
 
 StructureReader::StructureReader(const std::string& path, const char* kind,
                                  const OccupancyGrid& grid)
-    : path_(path), in_(path, std::ios::binary) {
-  if (!in_) throw FileError("cannot open " + path + " for reading");
+    : path_(path) {
+  refuse_directory(path, "read a structure from");
+  errno = 0;
+  in_.open(path, std::ios::binary);
+  if (!in_) throw file_error("cannot open " + path + " for reading", path);
   in_.seekg(0, std::ios::end);
   remaining_ = std::uint64_t(in_.tellg());
   in_.seekg(0);
@@ -103,12 +128,26 @@ StructureReader::StructureReader(const std::string& path, const char* kind,
       h.origin_theta != grid.origin().theta)
     throw mismatch("origin");
   if (h.grid_hash != grid_hash(grid)) throw mismatch("content (occupied cells differ)");
+  // Checked here, before any size in the header is used, so that a corrupt one is named.
+  if (!(h.theta_bins >= 1) || !(h.max_range > 0.0) ||
+      !(h.max_range <= std::numeric_limits<float>::max()))
+  {
+    char range[32];
+    std::snprintf(range, sizeof range, "%.17g", h.max_range);
+    throw std::invalid_argument(path + " is corrupt (its header has theta_bins = " +
+                                std::to_string(h.theta_bins) + ", max_range = " + range + ")");
+  }
   params_ = {h.max_range, h.theta_bins, h.flags};
+}
+
+std::string StructureReader::name(const std::string& message) const {
+  if (message.compare(0, path_.size(), path_) == 0) return message;
+  return path_ + " is corrupt or cannot be loaded: " + message;
 }
 
 void StructureReader::raw(void* p, std::size_t bytes) {
   if (bytes > remaining_ || !in_.read(static_cast<char*>(p), std::streamsize(bytes)))
-    throw std::invalid_argument(path_ + ": file is truncated");
+    throw std::invalid_argument(path_ + " is truncated");
   remaining_ -= bytes;
 }
 

@@ -51,6 +51,9 @@ template <class M>
   const OccupancyGrid& g = m.grid();
   const Eigen::Vector2d p = g.world_to_grid({x, y});
   const double a = g.world_to_grid_angle(theta);
+  if (!std::isfinite(a)) return {GridQuery::kInvalid, {}, 0.0, 0.0};
+  // A finite point whose cells overflow is farther from the grid than any maximum range.
+  if (!std::isfinite(p.x()) || !std::isfinite(p.y())) return {GridQuery::kMiss, {}, 0.0, 0.0};
   if constexpr (!uses_direction<M>::value) {
     if (g.contains(p.x(), p.y()))
       return {GridQuery::kCast, {p.x(), p.y(), kNaN, kNaN, a}, 0.0, m.max_cells()};
@@ -198,6 +201,7 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
 /// Range in metres of one world ray; NaN for a non-finite query.
 template <class M>
 double cast_world(const M& m, double x, double y, double theta) {
+  [[maybe_unused]] const auto guard = reading(m);
   double range = kNaN;
   cast_stream<false>(m, 1, [&](std::size_t) { return world_query(m, x, y, theta); },
               [&](std::size_t, double r) { range = r; });
@@ -227,17 +231,22 @@ struct BeamFan {
   double lowest = 0.0, highest = 0.0;
 };
 
-/// A pose in the grid frame (start point in cells, heading), or not valid if not finite.
+/// A pose in the grid frame (start point in cells, heading), or not valid if not finite; `far`
+/// when its start point overflows the grid's units (as world_query: every beam misses).
 struct GridPose {
   bool valid;
   double x, y, a;
+  bool far = false;
 };
 
 inline GridPose grid_pose(const OccupancyGrid& g, const Pose2& q) {
   if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.theta))
     return {false, 0.0, 0.0, 0.0};
   const Eigen::Vector2d p = g.world_to_grid({q.x, q.y});
-  return {true, p.x(), p.y(), g.world_to_grid_angle(q.theta)};
+  const double a = g.world_to_grid_angle(q.theta);
+  if (!std::isfinite(a)) return {false, 0.0, 0.0, 0.0};
+  if (!std::isfinite(p.x()) || !std::isfinite(p.y())) return {true, 0.0, 0.0, a, true};
+  return {true, p.x(), p.y(), a};
 }
 
 /// The beams of one pose's fan as queries: beam_(j) is the ray at heading pose + angle[j].
@@ -250,9 +259,11 @@ class PoseBeams {
 
   GridQuery operator()(std::size_t j) const {
     const BeamFan& f = *fan_;
-    if (!pose_.valid || !std::isfinite(f.angle[j])) return {GridQuery::kInvalid, {}, 0.0, 0.0};
+    const double heading = pose_.a + f.angle[j];  // overflows only for headings near 1e308
+    if (!pose_.valid || !std::isfinite(heading)) return {GridQuery::kInvalid, {}, 0.0, 0.0};
+    if (pose_.far) return {GridQuery::kMiss, {}, 0.0, 0.0};
     const double dx = ca_ * f.c[j] - sa_ * f.s[j], dy = sa_ * f.c[j] + ca_ * f.s[j];
-    return grid_query(*m_, pose_.x, pose_.y, dx, dy, pose_.a + f.angle[j]);
+    return grid_query(*m_, pose_.x, pose_.y, dx, dy, heading);
   }
 
  private:
@@ -307,7 +318,7 @@ void cast_fans(const M& m, const BeamFan& fan, const Pose2* poses, std::size_t n
     };
     const auto start = [&](const Pose2& q) {
       Start s{grid_pose(m.grid(), q), false, {}};
-      s.inside = s.pose.valid && m.grid().contains(s.pose.x, s.pose.y);
+      s.inside = s.pose.valid && !s.pose.far && m.grid().contains(s.pose.x, s.pose.y);
       if (s.inside) s.fan = m.fan(s.pose.x, s.pose.y);
       return s;
     };
@@ -343,6 +354,7 @@ inline Pose2 pose_at(const double* poses, std::size_t i) {
 /// out[i] = range of the ray poses[i] = (x, y, theta), for i < n.
 template <class M, class T>
 void calc_range_many(const M& m, const double* poses, std::size_t n, T* out, int threads) {
+  [[maybe_unused]] const auto guard = reading(m);
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     cast_stream<has_steps<M>::value>(
         m, e - b,
@@ -360,6 +372,7 @@ void calc_range_repeat_angles(const M& m, const double* poses, std::size_t n, co
                               std::size_t k, T* out, int threads) {
   check_threads(threads);  // checked even when there is nothing to cast, as parallel_for does
   if (k == 0) return;
+  [[maybe_unused]] const auto guard = reading(m);
   const BeamFan fan(angles, k);
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> chunk(e - b);

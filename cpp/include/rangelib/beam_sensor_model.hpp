@@ -106,6 +106,7 @@ inline ScanRows scan_rows(const double* angles, const double* observed, std::siz
 template <class M>
 void eval_sensor_model(const M& m, const double* poses, std::size_t n, const ScanRows& scan,
                        std::size_t t, const SensorModelParams& params, double* out, int threads) {
+  [[maybe_unused]] const auto guard = reading(m);
   const BeamFan fan(scan.angles.data(), scan.angles.size());
   const std::size_t beams = fan.size();
   const double inv = 1.0 / *params.metres_per_cell, top = double(t - 1);

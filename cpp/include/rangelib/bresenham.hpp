@@ -1,6 +1,7 @@
 // Bresenham-style grid walking, done exactly: the cell traversal of Amanatides and Woo.
 #pragma once
 
+#include "rangelib/corner.hpp"
 #include "rangelib/method.hpp"
 
 #include <algorithm>
@@ -44,7 +45,28 @@ class Bresenham : public Method {
     const std::int64_t dtc = fixed(inv_dx), dtr = fixed(inv_dy), end = fixed(limit);
     const int c_out = sc > 0 ? w : -1, r_out = sr > 0 ? h : -1;  // first index off the grid
     for (;;) {
-      if (tc < tr) {
+      bool column = tc < tr;
+      if (std::uint64_t(tc - tr + kNear) <= std::uint64_t(2 * kNear)) {
+        // Near a corner the fixed-point times may be off by their rounding: decide on the
+        // times every method computes, and by the corner rule (corner.hpp).
+        const double tcx = (c + (sc > 0) - ray.x) * (1.0 / ray.dx);
+        const double trx = (r + (sr > 0) - ray.y) * (1.0 / ray.dy);
+        if (through_corner(tcx, trx)) {
+          const double t = std::max(0.0, std::min(tcx, trx));
+          if (t > limit) return kNoHit;
+          const auto blocked = [&](int rr, int cc) { return g.inside(rr, cc) && g.occupied(rr, cc); };
+          const int r0 = r, c0 = c;
+          step_through_corner(r, c, sr, sc, blocked);
+          if (!g.inside(r, c)) return kNoHit;
+          cell += (c - c0) + (r - r0) * std::ptrdiff_t(w);
+          if (*cell) return t;
+          tc += c != c0 ? dtc : 0;
+          tr += r != r0 ? dtr : 0;
+          continue;
+        }
+        column = tcx < trx;
+      }
+      if (column) {
         c += sc;
         if (tc > end || c == c_out) return kNoHit;
         cell += sc;
@@ -63,6 +85,9 @@ class Bresenham : public Method {
  private:
   static constexpr double kOne = 4294967296.0;           // 2^32 per cell
   static constexpr std::int64_t kFar = std::int64_t(1) << 62;
+  /// Fixed-point times closer than this (1/256 cell) are compared exactly: beyond the rounding
+  /// that 2^24 steps can add up to.
+  static constexpr std::int64_t kNear = std::int64_t(1) << 24;
 
   /// Exact distance from p along direction d to the boundary coordinate b.
   static double exact(double p, double d, double b, double limit) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include "rangelib/angle_bins.hpp"
+#include "rangelib/change_gate.hpp"
 #include "rangelib/huge_page_allocator.hpp"
 #include "rangelib/method.hpp"
 #include "rangelib/occupancy_bits.hpp"
@@ -34,24 +35,43 @@ class CDDT : public Method {
   /// The accurate operating point: >= 95% of rays within a cell of exact on the basement map
   /// (BENCHMARKS.md); 108 is the CDDT paper's (and range_libc's) setting.
   static constexpr int kDefaultThetaBins = 1440;
+  static constexpr std::size_t kDefaultMaxBytes = std::size_t(4) << 30;
 
   /// Builds the structure, and prunes it with every unoccupied cell free if `prune_now`.
+  /// Throws std::invalid_argument, before building, when build_bytes exceeds max_bytes.
   CDDT(std::shared_ptr<const OccupancyGrid> grid, double max_range,
-       int theta_bins = kDefaultThetaBins, bool prune_now = false);
+       int theta_bins = kDefaultThetaBins, bool prune_now = false,
+       std::size_t max_bytes = kDefaultMaxBytes);
 
-  /// Loads a structure saved by `save` for `grid`; throws std::invalid_argument when the file was
-  /// built for another grid (shape, resolution, origin or cells) or is not a CDDT file.
-  static CDDT load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid);
+  /// The least memory a build for `grid` at `theta_bins` takes: its line table and directions
+  /// (the intervals come on top, as many as the obstacles' boundary makes).
+  static std::size_t build_bytes(const OccupancyGrid& grid, int theta_bins);
+
+  /// Loads a structure saved by `save` for `grid`; throws std::invalid_argument, naming the
+  /// file, when it was built for another grid (shape, resolution, origin or cells), is not a
+  /// CDDT file or is corrupt, or would need more than max_bytes.
+  static CDDT load(const std::string& path, std::shared_ptr<const OccupancyGrid> grid,
+                   std::size_t max_bytes = kDefaultMaxBytes);
   void save(const std::string& path) const;
 
   /// Removes the intervals that no query starting in a `free` cell answers with (PCDDT); the
   /// answers to those queries stay identical. `free` holds height * width bytes (nonzero = a
   /// query may start there); empty means every unoccupied cell.
+  /// Safe while other threads query: the pruned arrays are built aside and swapped in between
+  /// calls (change_gate.hpp).
   void prune(const std::vector<std::uint8_t>& free = {});
-  bool pruned() const { return pruned_; }
+  bool pruned() const {
+    const ChangeGate::Reading guard(*gate_);
+    return pruned_;
+  }
   int theta_bins() const { return bins_.count(); }
   /// Obstacle intervals stored, over all directions and lines.
-  std::size_t intervals() const { return (coords_.size() - 2) / 2; }
+  std::size_t intervals() const {
+    const ChangeGate::Reading guard(*gate_);
+    return (coords_.size() - 2) / 2;
+  }
+  /// Held by every query for its length (method.hpp, guarded): prune waits for it.
+  ChangeGate::Reading reading() const { return ChangeGate::Reading(*gate_); }
   /// Bytes of the structure (not counting the grid it shares).
   std::size_t memory_bytes() const;
 
@@ -198,6 +218,8 @@ class CDDT : public Method {
   std::vector<std::uint32_t, HugePageAllocator<std::uint32_t>> line_start_;
   /// A sentinel, then per line: entry, exit, entry, ... ascending, then a sentinel.
   std::vector<Coord, HugePageAllocator<Coord>> coords_;
+  /// Orders prune against the queries (held by pointer: a CDDT is moved out of its builders).
+  std::unique_ptr<ChangeGate> gate_ = std::make_unique<ChangeGate>();
 };
 
 }  // namespace rangelib

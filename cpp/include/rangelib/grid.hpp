@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <memory>
+#include <stdexcept>
 #include <vector>
 
 namespace rangelib {
@@ -45,10 +47,11 @@ class OccupancyGrid {
     int r, c;
   };
   /// The cell of grid point (x, y) of the closed grid rectangle: its far edges belong to the
-  /// last row and column.
+  /// last row and column. (Clamped as doubles: a point a rounding error outside, far from
+  /// the origin, must not overflow an int.)
   Cell cell_of(double x, double y) const {
-    return {std::clamp(int(std::floor(y)), 0, height_ - 1),
-            std::clamp(int(std::floor(x)), 0, width_ - 1)};
+    return {int(std::clamp(std::floor(y), 0.0, height_ - 1.0)),
+            int(std::clamp(std::floor(x), 0.0, width_ - 1.0))};
   }
   /// Unchecked: the caller has tested `inside(r, c)`.
   bool occupied(int r, int c) const { return cells_[std::size_t(r) * width_ + c] != 0; }
@@ -75,5 +78,11 @@ class OccupancyGrid {
   Pose2 origin_;
   double cos_, sin_;
 };
+
+/// *grid, or std::invalid_argument when there is none (None from Python).
+inline const OccupancyGrid& checked_grid(const std::shared_ptr<const OccupancyGrid>& grid) {
+  if (!grid) throw std::invalid_argument("grid must be an OccupancyGrid, not None");
+  return *grid;
+}
 
 }  // namespace rangelib

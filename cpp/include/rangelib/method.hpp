@@ -5,16 +5,25 @@
 #include "rangelib/grid.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
+#include <utility>
 
 namespace rangelib {
 
 /// What `cast` returns when the ray meets no occupied cell.
 constexpr double kNoHit = std::numeric_limits<double>::infinity();
+
+/// A double as a message shows it (std::to_string prints 1e-300 as 0.000000).
+inline std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
 
 /// Base of the ray casters. A method `M` derives from it and provides
 ///   double cast(const Ray& ray, double limit) const;
@@ -26,12 +35,21 @@ class Method {
  public:
   Method(std::shared_ptr<const OccupancyGrid> grid, double max_range)
       : grid_(std::move(grid)), max_range_(max_range) {
-    if (!grid_) throw std::invalid_argument("grid must not be None");
-    if (!(max_range > 0.0) || !std::isfinite(max_range))
-      throw std::invalid_argument("max_range must be a positive finite number of metres, got " +
-                                  std::to_string(max_range));
+    checked_grid(grid_);
+    if (!(max_range > 0.0) || !(max_range <= std::numeric_limits<float>::max()))
+      throw std::invalid_argument(
+          "max_range must be a positive number of metres that fits a float32, got " +
+          number(max_range));
     max_cells_ = max_range / grid_->resolution();
+    // Beyond 2^52 cells a double no longer tells one cell from the next.
+    if (!(max_cells_ <= kMaxCells))
+      throw std::invalid_argument("max_range / resolution = " + number(max_range) + " / " +
+                                  number(grid_->resolution()) +
+                                  " is too many cells (at most 2^52); use a smaller max_range");
   }
+
+  /// The most cells a maximum range may span.
+  static constexpr double kMaxCells = 4503599627370496.0;  // 2^52
 
   const OccupancyGrid& grid() const { return *grid_; }
   const std::shared_ptr<const OccupancyGrid>& grid_ptr() const { return grid_; }
@@ -93,6 +111,27 @@ template <class M, class = void>
 struct has_fan : std::false_type {};
 template <class M>
 struct has_fan<M, std::void_t<typename M::Fan>> : std::true_type {};
+
+/// Methods whose structure may change after construction (CDDT::prune) declare
+///   Guard reading() const;
+/// and every public call that reads the structure holds one for its length, so that calls
+/// from several threads never see a change half made (change_gate.hpp).
+template <class M, class = void>
+struct guarded : std::false_type {};
+template <class M>
+struct guarded<M, std::void_t<decltype(std::declval<const M&>().reading())>> : std::true_type {};
+
+/// What a call of a method that cannot change holds: nothing.
+struct Unguarded {};
+
+/// The guard a call on `m` holds (see `guarded`).
+template <class M>
+auto reading(const M& m) {
+  if constexpr (guarded<M>::value)
+    return m.reading();
+  else
+    return Unguarded{};
+}
 
 /// `cast` of a method written as resumable steps (has_steps).
 template <class M>

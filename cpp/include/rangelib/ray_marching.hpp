@@ -1,6 +1,7 @@
 // Ray marching on the Euclidean distance transform, with exact cell steps near obstacles.
 #pragma once
 
+#include "rangelib/corner.hpp"
 #include "rangelib/edt.hpp"
 #include "rangelib/method.hpp"
 
@@ -116,8 +117,12 @@ class RayMarching : public Method {
       const bool column = tc < tr;
       const double leave = column ? tc : tr;
       s.t = leave > s.t ? leave : s.t;
-      s.c += column ? s.sc : 0;
-      s.r += column ? 0 : s.sr;
+      if (__builtin_expect(through_corner(tc, tr), 0)) {
+        step_through_corner(s.r, s.c, s.sr, s.sc, [&](int r, int c) { return blocked(r, c); });
+      } else {
+        s.c += column ? s.sc : 0;
+        s.r += column ? 0 : s.sr;
+      }
     }
     if (s.t > s.limit || !g.inside(s.r, s.c)) {
       hit = kNoHit;
@@ -139,6 +144,8 @@ class RayMarching : public Method {
   static constexpr double kSqrt2 = 1.4142135623730951;
   /// The code of cell (r, c) of the grid.
   int code_at(int r, int c) const { return code_[std::size_t(r) * grid().width() + c]; }
+  /// Whether (r, c) is an occupied cell of the grid (the corner rule's test, corner.hpp).
+  bool blocked(int r, int c) const { return grid().inside(r, c) && code_at(r, c) == kOccupied; }
   /// The largest doubles below the grid's width and height (see begin).
   double inner_width_ = std::nextafter(double(grid().width()), 0.0);
   double inner_height_ = std::nextafter(double(grid().height()), 0.0);

@@ -79,7 +79,7 @@ void RayMarching::march(Next&& next, Finish&& finish) const {
   const __m128i width = _mm_set1_epi32(w), last_c = _mm_set1_epi32(w - 1),
                 last_r = _mm_set1_epi32(h - 1), none = _mm_set1_epi32(-1),
                 occupied = _mm_set1_epi32(kOccupied), zero = _mm_setzero_si128();
-  const __m256d unit = _mm256_set1_pd(1.0 / kPerCell);
+  const __m256d unit = _mm256_set1_pd(1.0 / kPerCell), corner = _mm256_set1_pd(kCorner);
   const __m256i low_halves = _mm256_setr_epi32(0, 2, 4, 6, 0, 0, 0, 0);
   const auto ints = [](const int* p) { return _mm_load_si128(reinterpret_cast<const __m128i*>(p)); };
   while (live > 0) {
@@ -110,11 +110,29 @@ void RayMarching::march(Next&& next, Finish&& finish) const {
       const __m256d jump_pd = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(jump));
       const __m256d hit_pd = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(hit));
       const __m256d t1 = _mm256_blendv_pd(_mm256_blendv_pd(tw, t, hit_pd), tj, jump_pd);
-      const __m128i c1 = _mm_blendv_epi8(_mm_blendv_epi8(cw, c, hit), cj, jump);
-      const __m128i r1 = _mm_blendv_epi8(_mm_blendv_epi8(rw, r, hit), rj, jump);
+      __m128i c1 = _mm_blendv_epi8(_mm_blendv_epi8(cw, c, hit), cj, jump);
+      __m128i r1 = _mm_blendv_epi8(_mm_blendv_epi8(rw, r, hit), rj, jump);
       _mm256_store_pd(lanes.t + o, t1);
       _mm_store_si128(reinterpret_cast<__m128i*>(lanes.c + o), c1);
       _mm_store_si128(reinterpret_cast<__m128i*>(lanes.r + o), r1);
+      // Lanes stepping through a cell corner (rare) take the corner rule, as `step` does.
+      const int stepping = ~(_mm_movemask_ps(_mm_castsi128_ps(_mm_or_si128(hit, jump)))) & busy[g];
+      const __m256d gap = _mm256_andnot_pd(_mm256_set1_pd(-0.0), _mm256_sub_pd(tc, tr));
+      int corners = _mm256_movemask_pd(_mm256_cmp_pd(gap, corner, _CMP_LE_OQ)) & stepping;
+      if (__builtin_expect(corners != 0, 0)) {
+        alignas(16) int c0[kWidth], r0[kWidth];
+        _mm_store_si128(reinterpret_cast<__m128i*>(c0), c);
+        _mm_store_si128(reinterpret_cast<__m128i*>(r0), r);
+        for (; corners; corners &= corners - 1) {
+          const int lane = __builtin_ctz(corners), l = o + lane;
+          lanes.c[l] = c0[lane];
+          lanes.r[l] = r0[lane];
+          step_through_corner(lanes.r[l], lanes.c[l], lanes.sr[l], lanes.sc[l],
+                              [&](int rr, int cc) { return blocked(rr, cc); });
+        }
+        c1 = ints(lanes.c + o);
+        r1 = ints(lanes.r + o);
+      }
       const __m128i outside =
           _mm_or_si128(_mm_or_si128(_mm_cmplt_epi32(c1, zero), _mm_cmplt_epi32(r1, zero)),
                        _mm_or_si128(_mm_cmpgt_epi32(c1, last_c), _mm_cmpgt_epi32(r1, last_r)));

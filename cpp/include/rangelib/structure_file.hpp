@@ -8,13 +8,18 @@
 #include <fstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace rangelib {
 
-/// A file could not be opened, read or written (Python: OSError).
+/// A file could not be opened, read or written (Python: OSError, or the subclass its errno
+/// names, e.g. IsADirectoryError).
 struct FileError : std::runtime_error {
-  using std::runtime_error::runtime_error;
+  FileError(const std::string& message, std::string file, int error_number)
+      : std::runtime_error(message), path(std::move(file)), errno_value(error_number) {}
+  std::string path;
+  int errno_value;  ///< 0 when there is none
 };
 
 /// 64-bit FNV-1a hash of the grid's shape and cells: a built structure is valid for one grid.
@@ -56,11 +61,23 @@ class StructureReader {
  public:
   StructureReader(const std::string& path, const char* kind, const OccupancyGrid& grid);
   const StructureParams& params() const { return params_; }
+  /// Returns f(), with any std::invalid_argument or std::length_error it throws (a corrupt
+  /// file, a budget exceeded) naming the file.
+  template <class F>
+  auto named(F&& f) -> decltype(f()) {
+    try {
+      return f();
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(name(e.what()));
+    } catch (const std::length_error& e) {
+      throw std::invalid_argument(name(e.what()));
+    }
+  }
   template <class T>
   std::vector<T> read() {
     std::uint64_t n = 0;
     raw(&n, sizeof n);
-    if (n > remaining_ / sizeof(T)) throw std::invalid_argument(path_ + ": file is truncated");
+    if (n > remaining_ / sizeof(T)) throw std::invalid_argument(path_ + " is truncated");
     std::vector<T> a(n);
     raw(a.data(), n * sizeof(T));
     return a;
@@ -68,6 +85,8 @@ class StructureReader {
 
  private:
   void raw(void* p, std::size_t bytes);
+  /// `message` with the file's name in front, unless it starts with it.
+  std::string name(const std::string& message) const;
   std::string path_;
   std::ifstream in_;
   std::uint64_t remaining_ = 0;
