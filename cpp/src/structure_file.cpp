@@ -31,6 +31,23 @@ void copy_kind(char (&dst)[8], const char* kind) {
   std::memcpy(dst, kind, std::min(sizeof dst, std::strlen(kind)));
 }
 
+/// Bytes of a file as a message may show them: printable ASCII as is, others as \xNN (a
+/// message must be valid UTF-8 to reach Python).
+std::string printable(const char* bytes, std::size_t n) {
+  std::string out;
+  for (std::size_t i = 0; i < n && bytes[i] != 0; ++i) {
+    const unsigned char b = static_cast<unsigned char>(bytes[i]);
+    if (b >= 0x20 && b < 0x7f) {
+      out += char(b);
+    } else {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", b);
+      out += hex;
+    }
+  }
+  return out;
+}
+
 /// FileError for `path` with the errno of the failed call (if it set one).
 FileError file_error(const std::string& message, const std::string& path) {
   return FileError(message, path, errno);
@@ -109,7 +126,7 @@ StructureReader::StructureReader(const std::string& path, const char* kind,
   char want[8];
   copy_kind(want, kind);
   if (std::memcmp(h.kind, want, sizeof want) != 0)
-    throw std::invalid_argument(path + " holds a " + std::string(h.kind, strnlen(h.kind, 8)) +
+    throw std::invalid_argument(path + " holds a " + printable(h.kind, sizeof h.kind) +
                                 " structure, not a " + kind);
   if (h.version != kVersion)
     throw std::invalid_argument(path + " has format version " + std::to_string(h.version) +

@@ -90,9 +90,9 @@ def reference_ranges(grid: OccupancyGrid, max_range: float, poses: np.ndarray) -
     hit_box = finite.copy()
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for p, d, hi in ((x, dx, w), (y, dy, h)):
-            parallel = d == 0
-            hit_box &= ~parallel | ((p >= 0) & (p <= hi))
             inv = 1 / d
+            parallel = ~np.isfinite(inv)  # d == 0, or so small that 1 / d overflows
+            hit_box &= ~parallel | ((p >= 0) & (p <= hi))
             a, b = (0 - p) * inv, (hi - p) * inv
             lo, up = np.minimum(a, b), np.maximum(a, b)
             t0 = np.where(parallel, t0, np.maximum(t0, lo))
@@ -108,8 +108,8 @@ def reference_ranges(grid: OccupancyGrid, max_range: float, poses: np.ndarray) -
     step_r = np.where(ddy > 0, 1, -1)
     edge_c = (ddx > 0).astype(np.int64)  # a cell is left by its far (1) or near (0) edge
     edge_r = (ddy > 0).astype(np.int64)
-    with np.errstate(divide="ignore"):
-        inv_c, inv_r = 1 / ddx, 1 / ddy
+    with np.errstate(divide="ignore", over="ignore"):
+        inv_c, inv_r = 1 / ddx, 1 / ddy  # not finite: an axis the ray does not move on
     limit = t1[idx] - t0[idx]
     t = np.zeros(idx.size)
     result = np.full(idx.size, np.inf)  # distance from the clipped start; inf = no hit
@@ -126,8 +126,8 @@ def reference_ranges(grid: OccupancyGrid, max_range: float, poses: np.ndarray) -
         # Distance along the ray to the cell's next column / row edge; none along an axis the
         # ray does not move on.
         with np.errstate(invalid="ignore"):
-            tc = np.where(ddx[a] == 0, np.inf, (col[a] + edge_c[a] - sx[a]) * inv_c[a])
-            tr = np.where(ddy[a] == 0, np.inf, (row[a] + edge_r[a] - sy[a]) * inv_r[a])
+            tc = np.where(np.isfinite(inv_c[a]), (col[a] + edge_c[a] - sx[a]) * inv_c[a], np.inf)
+            tr = np.where(np.isfinite(inv_r[a]), (row[a] + edge_r[a] - sy[a]) * inv_r[a], np.inf)
             corner = np.abs(tc - tr) <= CORNER
         column = tc < tr
         t[a] = np.maximum(t[a], np.where(column, tc, tr))
@@ -143,4 +143,5 @@ def reference_ranges(grid: OccupancyGrid, max_range: float, poses: np.ndarray) -
         active = a[inside & (t[a] <= limit[a])]
 
     out[idx] = np.minimum(max_cells, t0[idx] + result)
-    return out * grid.resolution
+    with np.errstate(over="ignore"):
+        return np.minimum(max_range, out * grid.resolution)  # max_cells * resolution may round above

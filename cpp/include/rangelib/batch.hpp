@@ -62,16 +62,17 @@ template <class M>
 }
 
 /// Range in metres of a hit `hit` cells beyond `t0`, capped at the maximum range (held by value,
-/// so that a loop storing ranges keeps them in registers).
+/// so that a loop storing ranges keeps them in registers). Capped in metres too: max_range /
+/// resolution * resolution may round above max_range.
 struct Metres {
-  double max_cells, resolution;
+  double max_cells, resolution, max_range;
   double operator()(double t0, double hit) const {
-    return std::min(max_cells, t0 + hit) * resolution;
+    return std::min(max_range, std::min(max_cells, t0 + hit) * resolution);
   }
 };
 template <class M>
 Metres metres_of(const M& m) {
-  return {m.max_cells(), m.grid().resolution()};
+  return {m.max_cells(), m.grid().resolution(), m.max_range()};
 }
 
 /// Rays walked side by side by a stepped method; four measured best on ray marching (before it
@@ -92,7 +93,7 @@ void cast_stream(const M& m, std::size_t n, QueryAt&& query_at, Sink&& sink) {
   // Reports a query that needs no walking; true if it did.
   const auto settle = [&](std::size_t i, const GridQuery& q) {
     if (q.kind == GridQuery::kCast) return false;
-    sink(i, q.kind == GridQuery::kMiss ? metres.max_cells * metres.resolution : kNaN);
+    sink(i, q.kind == GridQuery::kMiss ? metres.max_range : kNaN);
     return true;
   };
   const auto finish = [&](std::size_t i, double t0, double hit) { sink(i, metres(t0, hit)); };

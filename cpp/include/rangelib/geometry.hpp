@@ -3,6 +3,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 namespace rangelib {
@@ -19,13 +20,14 @@ struct Box {
 };
 
 /// Narrows `span` to the t at which p + t d lies in [lo, hi] (one slab of the slab method). A
-/// line parallel to the slab keeps its span inside it and empties it outside.
+/// line parallel to the slab keeps its span inside it and empties it outside; so does one whose
+/// 1 / d overflows (|d| < 6e-309: it moves less than 1e-290 cells along any span).
 inline void clip_slab(double p, double d, double lo, double hi, Span& span) {
-  if (d == 0.0) {
+  const double inv = 1.0 / d;
+  if (!std::isfinite(inv)) {
     if (!(p >= lo && p <= hi)) span.t0 = std::numeric_limits<double>::infinity();
     return;
   }
-  const double inv = 1.0 / d;
   double a = (lo - p) * inv, b = (hi - p) * inv;
   if (a > b) std::swap(a, b);
   span.t0 = std::max(span.t0, a);

@@ -80,18 +80,21 @@ class RayMarching : public Method {
     if (ray.y == g.height() && ray.dy <= 0) ray.y = inner_height_;
     const OccupancyGrid::Cell cell = g.cell_of(ray.x, ray.y);
     // Along an axis the ray does not move on, an edge a cell beyond: its time is +inf (the
-    // edge it stands on would be 0 * inf, NaN).
+    // edge it stands on would be 0 * inf, NaN). An axis whose 1 / d overflows counts as one
+    // the ray does not move on, as for Bresenham and the clipping (geometry.hpp).
+    const double ix = 1.0 / ray.dx, iy = 1.0 / ray.dy;
+    const bool still_x = !std::isfinite(ix), still_y = !std::isfinite(iy);
     return {ray,
-            ray.dx != 0 ? 1.0 / ray.dx : inf,
-            ray.dy != 0 ? 1.0 / ray.dy : inf,
+            still_x ? inf : ix,
+            still_y ? inf : iy,
             0.0,
             limit,
             cell.c,
             cell.r,
             2 * (ray.dx > 0) - 1,  // as arithmetic on the comparisons: headings are random, and
             2 * (ray.dy > 0) - 1,  // branches on their signs measured 8% slower on random rays
-            (ray.dx > 0) + 2 * (ray.dx == 0),
-            (ray.dy > 0) + 2 * (ray.dy == 0)};
+            still_x ? 2 : int(ray.dx > 0),
+            still_y ? 2 : int(ray.dy > 0)};
   }
 
   /// One jump or one cell step; true when the march is over, with `hit` set as for `cast`.
