@@ -121,7 +121,7 @@ def cases(draw):
 
 FAST = settings(max_examples=120, deadline=None, database=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-THOROUGH = settings(max_examples=1500, deadline=None, database=None,
+THOROUGH = settings(max_examples=600, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 

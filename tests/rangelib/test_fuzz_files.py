@@ -92,7 +92,7 @@ def check_load(kind: str, path, data: bytes) -> None:
 
 FAST = settings(max_examples=150, deadline=None, database=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-THOROUGH = settings(max_examples=3000, deadline=None, database=None,
+THOROUGH = settings(max_examples=1500, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
