@@ -18,9 +18,9 @@ namespace rangelib {
 /// (one-cycle adds instead of four-cycle floating-point ones on the loop's critical path); the
 /// distance returned is computed in floating point from the boundary actually crossed. Steps
 /// whose fixed-point times are too close to order are decided on floating-point times by the
-/// corner rule (corner.hpp), as every method decides them; that test measured 30% of the walk's
-/// speed on the basement map (3.1 -> 2.2 Mrays/s), the price of one answer at corners. Cost is
-/// linear in the range; no precomputation.
+/// corner rule (corner.hpp), as every method decides them; that test measured about 10% of the
+/// walk's speed on the basement map, the price of one answer at corners. Cost is linear in
+/// the range; no precomputation.
 class Bresenham : public Method {
  public:
   using Method::Method;
@@ -51,16 +51,17 @@ class Bresenham : public Method {
       const std::int64_t gap = tc - tr;
       bool column = gap < -kNear;
       if (!column && __builtin_expect(gap <= kNear, 0)) {
-        double hit;
-        const Near next = near_step(ray, limit, r, c, sr, sc, hit);
-        if (next == Near::kDone) return hit;
-        if (next == Near::kDiagonal) {
+        const NearStep next = near_step(ray, limit, r, c, sr, sc);
+        if (next.what == Near::kDone) return next.hit;
+        if (next.what == Near::kDiagonal) {
+          r += sr;
+          c += sc;
           cell = g.cells().data() + std::size_t(r) * w + c;
           tc += dtc;
           tr += dtr;
           continue;
         }
-        column = next == Near::kColumn;
+        column = next.what == Near::kColumn;
       }
       if (column) {
         c += sc;
@@ -86,29 +87,26 @@ class Bresenham : public Method {
   static constexpr std::int64_t kNear = std::int64_t(1) << 24;
 
   enum class Near { kColumn, kRow, kDiagonal, kDone };
-  /// A step from cell (r, c) whose fixed-point times are too close to tell apart (rare, so out
-  /// of the loop): decided on the times every method computes, by the corner rule
-  /// (corner.hpp). Says which edge to cross, or takes a step through the corner itself: into
-  /// the diagonal cell, or done with `hit` (an occupied side cell, or off the grid).
-  [[gnu::cold, gnu::noinline]] Near near_step(const Ray& ray, double limit, int& r, int& c,
-                                              int sr, int sc, double& hit) const {
+  struct NearStep {
+    Near what;
+    double hit;  ///< when done
+  };
+  /// A step from cell (r, c) whose fixed-point times are too close to order (rare, so out of
+  /// the loop, and by value: a reference to the loop's cell would keep it out of registers):
+  /// decided on the times every method computes, by the corner rule (corner.hpp). Says which
+  /// edge to cross, or that the ray goes through the corner into the diagonal cell, or is done
+  /// (an occupied cell touched at the corner, or off the grid).
+  [[gnu::cold, gnu::noinline]] NearStep near_step(const Ray& ray, double limit, int r, int c,
+                                                  int sr, int sc) const {
     const OccupancyGrid& g = grid();
     const double tc = (c + (sc > 0) - ray.x) * (1.0 / ray.dx);
     const double tr = (r + (sr > 0) - ray.y) * (1.0 / ray.dy);
-    if (!through_corner(tc, tr)) return tc < tr ? Near::kColumn : Near::kRow;
-    hit = std::max(0.0, std::min(tc, tr));
-    if (hit > limit) {
-      hit = kNoHit;
-      return Near::kDone;
-    }
-    const int r0 = r, c0 = c;
+    if (!through_corner(tc, tr)) return {tc < tr ? Near::kColumn : Near::kRow, 0.0};
+    const double t = std::max(0.0, std::min(tc, tr));
+    if (t > limit) return {Near::kDone, kNoHit};
     step_through_corner(r, c, sr, sc, [&](int rr, int cc) { return g.inside(rr, cc) && g.occupied(rr, cc); });
-    if (!g.inside(r, c)) {
-      hit = kNoHit;
-      return Near::kDone;
-    }
-    if (g.occupied(r, c)) return Near::kDone;
-    return r != r0 && c != c0 ? Near::kDiagonal : Near::kDone;  // (a side cell is occupied)
+    if (!g.inside(r, c)) return {Near::kDone, kNoHit};
+    return {g.occupied(r, c) ? Near::kDone : Near::kDiagonal, t};  // only the diagonal is free
   }
 
   /// Exact distance from p along direction d to the boundary coordinate b.
