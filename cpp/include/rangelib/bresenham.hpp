@@ -1,6 +1,7 @@
 // Bresenham-style grid walking, done exactly: the cell traversal of Amanatides and Woo.
 #pragma once
 
+#include "rangelib/corner.hpp"
 #include "rangelib/method.hpp"
 
 #include <algorithm>
@@ -15,8 +16,11 @@ namespace rangelib {
 /// crosses, in order, and returns the exact distance to the boundary of the first occupied one.
 /// The per-step choice between the next column and the next row compares fixed-point integers
 /// (one-cycle adds instead of four-cycle floating-point ones on the loop's critical path); the
-/// distance returned is computed in floating point from the boundary actually crossed. Cost is
-/// linear in the range; no precomputation.
+/// distance returned is computed in floating point from the boundary actually crossed. Steps
+/// whose fixed-point times are too close to order are decided on floating-point times by the
+/// corner rule (corner.hpp), as every method decides them; that test measured about 10% of the
+/// walk's speed on the basement map, the price of one answer at corners. Cost is linear in
+/// the range; no precomputation.
 class Bresenham : public Method {
  public:
   using Method::Method;
@@ -44,7 +48,22 @@ class Bresenham : public Method {
     const std::int64_t dtc = fixed(inv_dx), dtr = fixed(inv_dy), end = fixed(limit);
     const int c_out = sc > 0 ? w : -1, r_out = sr > 0 ? h : -1;  // first index off the grid
     for (;;) {
-      if (tc < tr) {
+      const std::int64_t gap = tc - tr;
+      bool column = gap < -kNear;
+      if (!column && __builtin_expect(gap <= kNear, 0)) {
+        const NearStep next = near_step(ray, limit, r, c, sr, sc);
+        if (next.what == Near::kDone) return next.hit;
+        if (next.what == Near::kDiagonal) {
+          r += sr;
+          c += sc;
+          cell = g.cells().data() + std::size_t(r) * w + c;
+          tc += dtc;
+          tr += dtr;
+          continue;
+        }
+        column = next.what == Near::kColumn;
+      }
+      if (column) {
         c += sc;
         if (tc > end || c == c_out) return kNoHit;
         cell += sc;
@@ -63,6 +82,32 @@ class Bresenham : public Method {
  private:
   static constexpr double kOne = 4294967296.0;           // 2^32 per cell
   static constexpr std::int64_t kFar = std::int64_t(1) << 62;
+  /// Fixed-point times closer than this (1/256 cell) are compared exactly: beyond the rounding
+  /// that 2^24 steps can add up to.
+  static constexpr std::int64_t kNear = std::int64_t(1) << 24;
+
+  enum class Near { kColumn, kRow, kDiagonal, kDone };
+  struct NearStep {
+    Near what;
+    double hit;  ///< when done
+  };
+  /// A step from cell (r, c) whose fixed-point times are too close to order (rare, so out of
+  /// the loop, and by value: a reference to the loop's cell would keep it out of registers):
+  /// decided on the times every method computes, by the corner rule (corner.hpp). Says which
+  /// edge to cross, or that the ray goes through the corner into the diagonal cell, or is done
+  /// (an occupied cell touched at the corner, or off the grid).
+  [[gnu::cold, gnu::noinline]] NearStep near_step(const Ray& ray, double limit, int r, int c,
+                                                  int sr, int sc) const {
+    const OccupancyGrid& g = grid();
+    const double tc = (c + (sc > 0) - ray.x) * (1.0 / ray.dx);
+    const double tr = (r + (sr > 0) - ray.y) * (1.0 / ray.dy);
+    if (!through_corner(tc, tr)) return {tc < tr ? Near::kColumn : Near::kRow, 0.0};
+    const double t = std::max(0.0, std::min(tc, tr));
+    if (t > limit) return {Near::kDone, kNoHit};
+    step_through_corner(r, c, sr, sc, [&](int rr, int cc) { return g.inside(rr, cc) && g.occupied(rr, cc); });
+    if (!g.inside(r, c)) return {Near::kDone, kNoHit};
+    return {g.occupied(r, c) ? Near::kDone : Near::kDiagonal, t};  // only the diagonal is free
+  }
 
   /// Exact distance from p along direction d to the boundary coordinate b.
   static double exact(double p, double d, double b, double limit) {

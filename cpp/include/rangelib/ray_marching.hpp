@@ -1,6 +1,7 @@
 // Ray marching on the Euclidean distance transform, with exact cell steps near obstacles.
 #pragma once
 
+#include "rangelib/corner.hpp"
 #include "rangelib/edt.hpp"
 #include "rangelib/method.hpp"
 
@@ -79,18 +80,21 @@ class RayMarching : public Method {
     if (ray.y == g.height() && ray.dy <= 0) ray.y = inner_height_;
     const OccupancyGrid::Cell cell = g.cell_of(ray.x, ray.y);
     // Along an axis the ray does not move on, an edge a cell beyond: its time is +inf (the
-    // edge it stands on would be 0 * inf, NaN).
+    // edge it stands on would be 0 * inf, NaN). An axis whose 1 / d overflows counts as one
+    // the ray does not move on, as for Bresenham and the clipping (geometry.hpp).
+    const double ix = 1.0 / ray.dx, iy = 1.0 / ray.dy;
+    const bool still_x = !std::isfinite(ix), still_y = !std::isfinite(iy);
     return {ray,
-            ray.dx != 0 ? 1.0 / ray.dx : inf,
-            ray.dy != 0 ? 1.0 / ray.dy : inf,
+            still_x ? inf : ix,
+            still_y ? inf : iy,
             0.0,
             limit,
             cell.c,
             cell.r,
             2 * (ray.dx > 0) - 1,  // as arithmetic on the comparisons: headings are random, and
             2 * (ray.dy > 0) - 1,  // branches on their signs measured 8% slower on random rays
-            (ray.dx > 0) + 2 * (ray.dx == 0),
-            (ray.dy > 0) + 2 * (ray.dy == 0)};
+            still_x ? 2 : int(ray.dx > 0),
+            still_y ? 2 : int(ray.dy > 0)};
   }
 
   /// One jump or one cell step; true when the march is over, with `hit` set as for `cast`.
@@ -116,8 +120,12 @@ class RayMarching : public Method {
       const bool column = tc < tr;
       const double leave = column ? tc : tr;
       s.t = leave > s.t ? leave : s.t;
-      s.c += column ? s.sc : 0;
-      s.r += column ? 0 : s.sr;
+      if (__builtin_expect(through_corner(tc, tr), 0)) {
+        step_through_corner(s.r, s.c, s.sr, s.sc, [&](int r, int c) { return blocked(r, c); });
+      } else {
+        s.c += column ? s.sc : 0;
+        s.r += column ? 0 : s.sr;
+      }
     }
     if (s.t > s.limit || !g.inside(s.r, s.c)) {
       hit = kNoHit;
@@ -139,6 +147,8 @@ class RayMarching : public Method {
   static constexpr double kSqrt2 = 1.4142135623730951;
   /// The code of cell (r, c) of the grid.
   int code_at(int r, int c) const { return code_[std::size_t(r) * grid().width() + c]; }
+  /// Whether (r, c) is an occupied cell of the grid (the corner rule's test, corner.hpp).
+  bool blocked(int r, int c) const { return grid().inside(r, c) && code_at(r, c) == kOccupied; }
   /// The largest doubles below the grid's width and height (see begin).
   double inner_width_ = std::nextafter(double(grid().width()), 0.0);
   double inner_height_ = std::nextafter(double(grid().height()), 0.0);
