@@ -34,3 +34,13 @@ def test_the_module_runs_with_its_default_map_and_methods():
     rows = [line.split() for line in done.stdout.splitlines() if line.split()[:1] in ([m] for m in METHODS)]
     assert [r[0] for r in rows] == [m for m in METHODS if m != "bl"]  # every method but bl, in order
     assert all(int(r[2]) == 100 for r in rows)
+
+
+def test_another_sensor_model_is_one_row_per_size_whatever_the_methods(capsys):
+    path = DATA / "mit-stata" / "test_map.yaml"
+    pose = load_map(path).cell_to_world(np.array([[10.5, 20.5]]))[0]
+    argv = ["--map", str(path), "--pose", str(pose[0]), str(pose[1]), "0.3", "--particles", "50", "--threads", "1",
+            "--repeats", "1", "--max-range", "5", "--sensor-model", "likelihood_field"]  # fmt: skip
+    assert main(argv) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:1] == ["likelihood_field"]]
+    assert [(r[1], int(r[2])) for r in rows] == [("1", 50)] and float(rows[0][5]) > 0

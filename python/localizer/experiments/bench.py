@@ -18,6 +18,7 @@ import rangelib
 from localizer.core.casters import METHODS, make_caster
 from localizer.core.config import FilterConfig
 from localizer.core.filter import ParticleFilter
+from localizer.core.sensors import SENSOR_MODELS
 from localizer.core.grid_map import Map
 from localizer.core.se2 import compose
 from localizer.io.maps import load_map
@@ -81,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="default: every method but bl")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--max-range", type=float, default=20.0)
+    parser.add_argument("--sensor-model", choices=list(SENSOR_MODELS), default="beam",
+                        help="sensor model; --methods are the beam model's ray casters (default beam)")
     parser.add_argument("--init", choices=("pose", "global"), default="pose")
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args(argv)
@@ -89,18 +92,21 @@ def main(argv: list[str] | None = None) -> int:
     pose = np.array(args.pose)
     print(f"map {args.map} {map_.shape}, K = {args.beams} beams, init {args.init}, max range {args.max_range} m, "
           f"median of {args.repeats}")
-    for method in args.methods:
+    # The beam model once per ray-casting method (its caster built once); another model casts no rays.
+    methods = args.methods if args.sensor_model == "beam" else [None]
+    for method in methods:
         start = time.perf_counter()
-        caster = make_caster(map_.grid, method, args.max_range)
-        print(f"{method}: built in {time.perf_counter() - start:.2f} s")
+        caster = make_caster(map_.grid, method, args.max_range) if method is not None else None
+        label = method or args.sensor_model
+        print(f"{label}: built in {time.perf_counter() - start:.2f} s")
         print(f"{'method':>7} {'threads':>7} {'N':>8} {'step ms':>9} {'Hz':>8} {'kernel ms':>10} {'Mrays/s':>8} {'estimate ms':>12}")
         for threads in args.threads:
             for n in args.particles:
-                config = FilterConfig(particles=n).updated(
-                    {"scan.beams": args.beams, "ray_casting.method": method, "ray_casting.threads": threads}
+                config = FilterConfig(particles=n, sensor_model=args.sensor_model).updated(
+                    {"scan.beams": args.beams, "ray_casting.method": method or "cddt", "ray_casting.threads": threads}
                 )
                 t = bench_step(map_, config, caster, args.max_range, pose, args.init, args.repeats)
-                print(f"{method:>7} {threads:>7} {n:>8} {1e3 * t['step']:>9.2f} {1 / t['step']:>8.1f} "
+                print(f"{label:>7} {threads:>7} {n:>8} {1e3 * t['step']:>9.2f} {1 / t['step']:>8.1f} "
                       f"{1e3 * t['kernel']:>10.2f} {n * args.beams / t['kernel'] / 1e6:>8.2f} {1e3 * t['estimate']:>12.2f}")
     return 0
 
