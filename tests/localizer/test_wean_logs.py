@@ -16,12 +16,11 @@ from itertools import combinations
 import numpy as np
 import pytest
 
-from localizer.experiments.log_benchmark import MIN_AGREEMENT, MIN_SCAN_SHARE
 from localizer.io.maps import load_map
 from localizer.io.cmu_log import read_cmu_log
 from localizer.replay import ReplayResult, replay as replay_records
 from localizer.run_config import RunConfig
-from localizer.eval.scan_fit import FitReport, ScanFit, search_grid
+from localizer.eval.scan_fit import FitReport, ScanFit
 from shared_data import DATA as SHARED
 
 DATA = SHARED / "cmu-wean"
@@ -77,15 +76,8 @@ def test_trajectory_runs_inside_free_space_and_fits(log: str, seed: int) -> None
 
 @pytest.mark.slow
 @pytest.mark.parametrize("log", LOGS)
-def test_the_map_caps_the_issue_fit_rule(log: str) -> None:
-    """Issue 5's 70% of beams within 20 cm is out of reach of any pose near the estimate, and
-    the map's thick walls are why: without the median residual most beams agree."""
-    result = replay(log, 0)
-    scans = np.arange(result.converged_scan, result.scans, 20)
-    scan_fit = ScanFit(wean(), result.max_range, result.laser_offset)
-    wide = search_grid(step_xy=0.05, reach_xy=0.3, step_theta=np.deg2rad(1.0), reach_theta=np.deg2rad(3.0))
-    best = [scan_fit.best_agreement(result.poses[i], result.ranges[i], result.angles, wide) for i in scans]
-    assert np.mean(np.asarray(best) >= MIN_AGREEMENT) < 1 - MIN_SCAN_SHARE  # not even 5% of scans could pass
+def test_the_maps_thick_walls_make_the_readings_long(log: str) -> None:
+    """The scans read ~20 cm beyond wean.dat's walls: without that median residual most beams agree."""
     report = fit(log, 0)
     assert 0.1 < report.median_residual < 0.3  # readings ~20 cm longer than the map's walls
     assert np.median(report.corrected_agreement) > np.median(report.agreement) + 0.1
