@@ -7,7 +7,7 @@ from typing import Any
 
 import rangelib
 
-from localizer.core.params import Params, param
+from localizer.core.params import Params, failed, param
 from localizer.errors import LocalizerError
 
 # name -> (rangelib class, keyword arguments)
@@ -39,15 +39,11 @@ class RayCasting(Params):
         super().__post_init__()
 
     def problems(self) -> list[str]:
-        return [
-            message
-            for ok, message in (
-                (self.method in METHODS, f"method must be one of {list(METHODS)}"),
-                (self.theta_bins >= 0, "theta_bins must be >= 0"),
-                (self.threads >= 0, "threads must be >= 0"),
-            )
-            if not ok
-        ]
+        return failed(
+            (self.method in METHODS, f"method must be one of {list(METHODS)}"),
+            (self.theta_bins >= 0, "theta_bins must be >= 0"),
+            (self.threads >= 0, "threads must be >= 0"),
+        )
 
     def make_caster(self, grid: rangelib.OccupancyGrid, max_range: float) -> Any:
         """The caster of :attr:`method` on ``grid``, capped at ``max_range`` metres."""

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from localizer.core.params import Params, param
+from localizer.core.params import Params, failed, param
 from localizer.core.se2 import wrap_angle
 from localizer.errors import LocalizerError
 
@@ -33,14 +33,10 @@ class EstimateParams(Params):
     cluster_theta: float = param(float(np.deg2rad(10.0)), "cluster bucket size in heading, radians (AMCL's: 10 deg)")
 
     def problems(self) -> list[str]:
-        return [
-            message
-            for ok, message in (
-                (self.estimator in ESTIMATORS, f"estimator must be one of {list(ESTIMATORS)}"),
-                (self.cluster_xy > 0 and self.cluster_theta > 0, "cluster_xy and cluster_theta must be > 0"),
-            )
-            if not ok
-        ]
+        return failed(
+            (self.estimator in ESTIMATORS, f"estimator must be one of {list(ESTIMATORS)}"),
+            (self.cluster_xy > 0 and self.cluster_theta > 0, "cluster_xy and cluster_theta must be > 0"),
+        )
 
     @property
     def cells(self) -> tuple[float, float]:

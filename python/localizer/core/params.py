@@ -105,6 +105,11 @@ class Params:
         return {f.name: f.metadata["doc"] for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
 
 
+def failed(*checks: tuple[bool, str]) -> list[str]:
+    """The messages of the ``(ok, message)`` checks that do not hold, for :meth:`Params.problems`."""
+    return [message for ok, message in checks if not ok]
+
+
 def nonnegative(params: Params, *names: str) -> list[str]:
     """A problem for each named field below zero."""
     return [f"{name} must be >= 0" for name in names if getattr(params, name) < 0]

@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from localizer.core.estimate import bucket_indices, cluster_labels
-from localizer.core.params import Params, param
+from localizer.core.params import Params, failed, param
 from localizer.errors import LocalizerError
 
 
@@ -146,17 +146,13 @@ class ResamplingParams(Params):
     mode_log_floor: float = param(100.0, "... while a cluster's log weight is within this of the heaviest's")
 
     def problems(self) -> list[str]:
-        return [
-            message
-            for ok, message in (
-                (0.0 <= self.threshold <= 1.0, "threshold must be in [0, 1]"),
-                (self.kld_epsilon > 0 and self.kld_z > 0, "kld_epsilon and kld_z must be > 0"),
-                (self.keep_modes >= 0, "keep_modes must be >= 0"),
-                (self.mode_particles >= 1, "mode_particles must be >= 1"),
-                (self.mode_log_floor > 0, "mode_log_floor must be > 0"),
-            )
-            if not ok
-        ]
+        return failed(
+            (0.0 <= self.threshold <= 1.0, "threshold must be in [0, 1]"),
+            (self.kld_epsilon > 0 and self.kld_z > 0, "kld_epsilon and kld_z must be > 0"),
+            (self.keep_modes >= 0, "keep_modes must be >= 0"),
+            (self.mode_particles >= 1, "mode_particles must be >= 1"),
+            (self.mode_log_floor > 0, "mode_log_floor must be > 0"),
+        )
 
 
 def kld_count(particles: np.ndarray, cells: tuple[float, float, float], epsilon: float, z: float, low: int, high: int) -> int:

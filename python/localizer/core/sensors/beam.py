@@ -15,7 +15,7 @@ import numpy as np
 import rangelib
 from localizer.core.casters import RayCasting
 from localizer.core.grid_map import Map
-from localizer.core.params import Params, param
+from localizer.core.params import Params, failed, param
 from localizer.errors import LocalizerError
 
 SHORT_MODELS = ("linear", "exponential")
@@ -43,23 +43,19 @@ class BeamParams(Params):
     squash: float = param(0.1, "exponent on each beam's likelihood (overconfidence guard; chosen on the Wean logs)")
 
     def problems(self) -> list[str]:
-        return [
-            message
-            for ok, message in (
-                (self.table_width >= 2, "table_width must be >= 2"),
-                (self.sigma_hit > 0, "sigma_hit must be > 0 table cells"),
-                (self.short_model in SHORT_MODELS, f"short_model must be one of {list(SHORT_MODELS)}"),
-                (self.lambda_short > 0, "lambda_short must be > 0 per table cell"),
-                (self.squash > 0, "squash must be > 0"),
-                (self.metres_per_cell >= 0, "metres_per_cell must be >= 0 (0 = the map resolution)"),
-                (
-                    min(self.alpha_hit, self.alpha_short, self.alpha_max, self.alpha_rand) >= 0
-                    and self.alpha_hit + self.alpha_short + self.alpha_max + self.alpha_rand > 0,
-                    "alpha_* must be >= 0 and not all zero",
-                ),
-            )
-            if not ok
-        ]
+        return failed(
+            (self.table_width >= 2, "table_width must be >= 2"),
+            (self.sigma_hit > 0, "sigma_hit must be > 0 table cells"),
+            (self.short_model in SHORT_MODELS, f"short_model must be one of {list(SHORT_MODELS)}"),
+            (self.lambda_short > 0, "lambda_short must be > 0 per table cell"),
+            (self.squash > 0, "squash must be > 0"),
+            (self.metres_per_cell >= 0, "metres_per_cell must be >= 0 (0 = the map resolution)"),
+            (
+                min(self.alpha_hit, self.alpha_short, self.alpha_max, self.alpha_rand) >= 0
+                and self.alpha_hit + self.alpha_short + self.alpha_max + self.alpha_rand > 0,
+                "alpha_* must be >= 0 and not all zero",
+            ),
+        )
 
 
 def beam_model_table(

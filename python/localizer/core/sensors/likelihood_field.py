@@ -27,7 +27,7 @@ from scipy import ndimage
 import rangelib
 from localizer.core.casters import RayCasting
 from localizer.core.grid_map import Map
-from localizer.core.params import Params, param
+from localizer.core.params import Params, failed, param
 from localizer.errors import LocalizerError
 
 
@@ -45,16 +45,12 @@ class LikelihoodFieldParams(Params):
     unknown_is_far: bool = param(False, "score an endpoint in a (non-blocking) unknown cell as max_dist away (AMCL: by its distance)")
 
     def problems(self) -> list[str]:
-        return [
-            message
-            for ok, message in (
-                (self.sigma_hit > 0, "sigma_hit must be > 0 metres"),
-                (self.z_hit >= 0 and self.z_rand >= 0 and self.z_hit + self.z_rand > 0, "z_hit and z_rand must be >= 0, not both 0"),
-                (self.max_dist > 0, "max_dist must be > 0 metres"),
-                (self.squash > 0, "squash must be > 0"),
-            )
-            if not ok
-        ]
+        return failed(
+            (self.sigma_hit > 0, "sigma_hit must be > 0 metres"),
+            (self.z_hit >= 0 and self.z_rand >= 0 and self.z_hit + self.z_rand > 0, "z_hit and z_rand must be >= 0, not both 0"),
+            (self.max_dist > 0, "max_dist must be > 0 metres"),
+            (self.squash > 0, "squash must be > 0"),
+        )
 
 
 class LikelihoodFieldModel:

@@ -27,7 +27,7 @@ import numpy as np
 
 from localizer.core.casters import RayCasting
 from localizer.core.grid_map import Map
-from localizer.core.params import param
+from localizer.core.params import failed, param
 from localizer.core.sensors.likelihood_field import LikelihoodFieldModel, LikelihoodFieldParams
 
 
@@ -45,15 +45,11 @@ class LikelihoodFieldProbParams(LikelihoodFieldParams):
     )
 
     def problems(self) -> list[str]:
-        return super().problems() + [
-            message
-            for ok, message in (
-                (math.isfinite(self.beam_skip_distance) and self.beam_skip_distance >= 0, "beam_skip_distance must be >= 0 metres and finite"),
-                (0 <= self.beam_skip_threshold <= 1, "beam_skip_threshold must be in [0, 1]"),
-                (0 <= self.beam_skip_error_threshold <= 1, "beam_skip_error_threshold must be in [0, 1]"),
-            )
-            if not ok
-        ]
+        return super().problems() + failed(
+            (math.isfinite(self.beam_skip_distance) and self.beam_skip_distance >= 0, "beam_skip_distance must be >= 0 metres and finite"),
+            (0 <= self.beam_skip_threshold <= 1, "beam_skip_threshold must be in [0, 1]"),
+            (0 <= self.beam_skip_error_threshold <= 1, "beam_skip_error_threshold must be in [0, 1]"),
+        )
 
     def beam_skip(self) -> tuple[float, float, float] | None:
         """rangelib's ``beam_skip`` argument: (distance, threshold, error threshold), None when off."""

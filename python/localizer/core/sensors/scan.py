@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from localizer.core.params import Params, param
+from localizer.core.params import Params, failed, param
 from localizer.errors import LocalizerError
 
 BEAM_SELECTIONS = ("even", "stride", "interpolate")
@@ -30,15 +30,11 @@ class ScanParams(Params):
     drop_max_range: bool = param(False, "ignore readings at or beyond the range cap instead of scoring them")
 
     def problems(self) -> list[str]:
-        return [
-            message
-            for ok, message in (
-                (self.beams >= 0, "beams must be >= 0"),
-                (self.beam_selection in BEAM_SELECTIONS, f"beam_selection must be one of {list(BEAM_SELECTIONS)}"),
-                (self.max_range >= 0, "max_range must be >= 0 (0 = the laser's)"),
-            )
-            if not ok
-        ]
+        return failed(
+            (self.beams >= 0, "beams must be >= 0"),
+            (self.beam_selection in BEAM_SELECTIONS, f"beam_selection must be one of {list(BEAM_SELECTIONS)}"),
+            (self.max_range >= 0, "max_range must be >= 0 (0 = the laser's)"),
+        )
 
     def range_cap(self, laser_range_max: float) -> float:
         """The sensor model's maximum range, metres: :attr:`max_range`, or the laser's."""
