@@ -148,7 +148,8 @@ class Row:
 def accuracy(ranges_cells: np.ndarray, exact_cells: np.ndarray) -> tuple[tuple[float, float, float], float]:
     """Shares of rays within 0.5 / 1 / 2 cells of the exact ranges, and the mean absolute error (cells)."""
     error = np.abs(ranges_cells - exact_cells)
-    return tuple(float(np.mean(error <= e)) for e in (0.5, 1.0, 2.0)), float(np.mean(error))  # type: ignore[return-value]
+    shares = [float(np.mean(error <= e)) for e in (0.5, 1.0, 2.0)]
+    return (shares[0], shares[1], shares[2]), float(np.mean(error))
 
 
 def measure(
@@ -224,6 +225,13 @@ def measure(
     return rows
 
 
+def accuracy_cells(within: tuple[float, float, float] | None, mean_error: float | None) -> str:
+    """The accuracy columns of a row: the three shares and the mean error; "exact" without them."""
+    if within is None or mean_error is None:
+        return "exact | exact | exact | 0"
+    return " | ".join(f"{100 * w:.1f}%" for w in within) + f" | {mean_error:.3f}"
+
+
 def format_table(rows: Sequence[Row]) -> str:
     """The rows as a Markdown table."""
     head = (
@@ -233,9 +241,8 @@ def format_table(rows: Sequence[Row]) -> str:
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         rates = " | ".join(f"{r.rates[c, t]:.2f}" for c in ("many", "repeat", "sensor") for t in (1, 2))
-        acc = " | ".join(f"{100 * w:.1f}%" for w in r.within) if r.within else "exact | exact | exact"
-        err = f"{r.mean_error:.3f}" if r.mean_error is not None else "0"
-        lines.append(f"| {r.method} | {r.build_s:.3f} | {r.memory_mib:.1f} | {rates} | {acc} | {err} |")
+        accuracy = accuracy_cells(r.within, r.mean_error)
+        lines.append(f"| {r.method} | {r.build_s:.3f} | {r.memory_mib:.1f} | {rates} | {accuracy} |")
     return "\n".join(lines)
 
 
@@ -254,10 +261,10 @@ def format_peer_tables(rows: Sequence[Row]) -> str:
     ]
     for r in rows:
         assert r.peer is not None
-        ours = [f"{100 * w:.1f}%" for w in r.within] + [f"{r.mean_error:.3f}"] if r.within else ["exact"] * 3 + ["0"]
-        theirs = [f"{100 * w:.1f}%" for w in r.peer.within] + [f"{r.peer.mean_error:.3f}"]
-        lines.append(f"| {r.method} | rangelib | {r.build_s:.3f} | " + " | ".join(ours) + " |")
-        lines.append(f"| {r.method} | range_libc | {r.peer.build_s:.3f} | " + " | ".join(theirs) + " |")
+        sides = (("rangelib", r.build_s, r.within, r.mean_error),
+                 ("range_libc", r.peer.build_s, r.peer.within, r.peer.mean_error))
+        for library, build_s, within, error in sides:
+            lines.append(f"| {r.method} | {library} | {build_s:.3f} | {accuracy_cells(within, error)} |")
     return "\n".join(lines)
 
 

@@ -128,7 +128,8 @@ class RangeLibc:
 
     def build(self, method: str, max_range_cells: float, theta_bins: int) -> float:
         """Builds range_libc's ``method`` (a name of rangelib.bench.METHODS); CPU seconds."""
-        return float(self.request("build", method=method, max_range=max_range_cells, theta_bins=theta_bins)["seconds"])
+        reply = self.request("build", method=method, max_range=max_range_cells, theta_bins=theta_bins)
+        return float(reply["seconds"])
 
     def time(self, call: str, cpu: bool) -> float:
         """Seconds of one ``call`` ("many", "repeat" or "sensor"): the worker's CPU or wall time."""

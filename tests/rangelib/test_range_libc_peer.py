@@ -173,7 +173,7 @@ def test_worker_errors_reach_the_harness(fake_dest):
             peer.build("octree", 10, 36)
 
 
-@pytest.mark.skipif(not os.environ.get("RANGE_LIBC_DEST"), reason="external tool: set RANGE_LIBC_DEST to a range_libc build")
+@pytest.mark.skipif(not os.environ.get("RANGE_LIBC_DEST"), reason="external tool: set RANGE_LIBC_DEST to its build")
 def test_real_range_libc_sees_the_same_map_and_queries(tmp_path, capsys):
     path = square_map(tmp_path / "map.png", 96)
     assert bench.main(["--map", str(path), "--queries", "5000", "--runs", "1", "--theta-bins", "108",
