@@ -13,7 +13,7 @@ from localizer.errors import LocalizerError
 
 # Each module has ``register(subparsers)``, which adds its subparser and sets ``func``: a
 # callable taking the parsed arguments and returning the exit code.
-COMMANDS = ("demo", "run", "config", "simulate", "eval", "bag_info", "map", "refine", "sweep")
+COMMANDS = ("demo", "run", "config", "simulate", "eval", "bag_info", "map", "refine", "sweep", "calibrate")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,193 @@
+"""``localizer calibrate``: learn a sensor model's intrinsic parameters from a log (Probabilistic Robotics Table 6.2).
+
+The log is localized with the filter (the configuration as ``localizer run`` reads it); the scans
+from convergence on, outside any stretch where it was lost, are taken at their estimated poses
+(or, with ``--poses TRAJ.tum``, every scan at the pose of the trajectory stamped within 10 ms of
+it: ground truth, no localization). At those poses the map predicts each beam (the beam model:
+the range cast by exact ray marching; the likelihood field: the endpoint's distance to the
+nearest obstacle) and EM fits the model's mixture to the readings
+(:mod:`localizer.eval.calibration`).
+
+Writes to ``--out``: ``calibrated.yaml`` (the configuration with the fitted values, in its own
+units: the beam model's ``sigma_hit`` and ``lambda_short`` per table cell of
+``metres_per_cell``, which the file pins; the likelihood field's in metres), ``calibration.json``
+(the fitted values in metres, iterations, log-likelihood, counts, the scans used) and
+``residuals.png`` (the fitted mixture over the histogram of the residuals).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from localizer.calibration_plot import plot_residuals
+from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
+from localizer.core.grid_map import Map
+from localizer.core.sensors.likelihood_field import LikelihoodFieldModel
+from localizer.errors import LocalizerError
+from localizer.eval.calibration import BeamMixture, Fit, fit_beam, fit_likelihood_field
+from localizer.eval.calibration_samples import METHOD, beam_samples, endpoint_distances
+from localizer.eval.evaluate import MATCH_TOLERANCE, associate
+from localizer.io.cmu_log import read_cmu_log
+from localizer.io.records import Scan
+from localizer.io.trajectory import read_tum
+from localizer.outputs import OutputDir
+from localizer.replay import ReplayResult, replay
+from localizer.run_config import RunConfig, config_text, load_config
+from localizer.version import code_version
+
+OUTPUTS = ("calibrated.yaml", "calibration.json", "residuals.png")
+MODELS = ("beam", "likelihood_field")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "calibrate",
+        help="learn the sensor model's parameters from a log (EM at the poses of a localized run)",
+        description="Localize LOG in MAP, then fit the sensor model's mixture (beam: z_hit, z_short, z_max, z_rand, "
+        "sigma_hit, lambda_short; likelihood field: z_hit, z_rand, sigma_hit) to the scans at the estimated poses by "
+        "EM (Probabilistic Robotics Table 6.2). Writes DIR/calibrated.yaml for `localizer run --config`, "
+        "DIR/calibration.json and DIR/residuals.png.",
+    )
+    parser.add_argument("--map", required=True, type=Path, help="map: ROS .yaml, CMU .dat[.gz], or an image with --resolution")
+    parser.add_argument("--log", required=True, type=Path, help="CMU log (robotdata*.log[.gz])")
+    parser.add_argument("--out", required=True, type=Path, help="output directory (created; an earlier calibration's outputs in it are replaced)")
+    parser.add_argument("--config", type=Path, help="configuration to localize with and to calibrate (see `localizer config`)")
+    parser.add_argument("--sensor-model", choices=MODELS, help="the model to fit (default: the configuration's)")
+    parser.add_argument("--poses", type=Path, metavar="TRAJ.tum",
+                        help="known robot poses (TUM, e.g. ground truth): calibrate at them instead of localizing")
+    parser.add_argument("--particles", type=int, help="particles of the localization (default: the configuration's)")
+    parser.add_argument("--seed", type=int, help="random seed of the localization (default: the configuration's)")
+    parser.add_argument("--initial-pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
+                        help="localize by tracking from this map pose (metres, radians) instead of globally")
+    parser.add_argument("--skip-bad-lines", action="store_true", help="skip malformed log lines instead of stopping")
+    add_map_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def build_config(args: argparse.Namespace) -> RunConfig:
+    """The configuration: defaults, then ``--config``, then the flags."""
+    config = load_config(args.config) if args.config is not None else RunConfig()
+    flags = {"particles": args.particles, "seed": args.seed, "sensor_model": args.sensor_model}
+    config = map_config(args, config.with_filter(**{k: v for k, v in flags.items() if v is not None}))
+    if config.filter.sensor_model not in MODELS:
+        raise LocalizerError(f"calibrate fits the {' or '.join(MODELS)} model, not {config.filter.sensor_model!r}: give --sensor-model")
+    return config
+
+
+def known_poses(path: Path, scans: list[Scan]) -> tuple[np.ndarray, np.ndarray]:
+    """The scans stamped within :data:`MATCH_TOLERANCE` of a pose of the TUM file: (indices (S,), poses (S, 3))."""
+    times, poses = read_tum(path)
+    truth, scan_index = associate(times, np.array([s.stamp for s in scans]), MATCH_TOLERANCE)
+    if len(scan_index) == 0:
+        raise LocalizerError(f"--poses {path}: no pose is stamped within {MATCH_TOLERANCE * 1000:g} ms of a scan")
+    return scan_index, poses[truth]
+
+
+def localized_poses(result: ReplayResult) -> np.ndarray:
+    """Indices of the scans to calibrate on: from convergence on, outside the stretches where it was lost."""
+    if not result.converged:
+        raise LocalizerError("the localization did not converge: no scans to calibrate on "
+                             "(try --initial-pose, more --particles, or known poses with --poses)")  # fmt: skip
+    keep = np.zeros(result.scans, dtype=bool)
+    keep[result.converged_scan:] = True
+    for lost, back in result.losses:
+        keep[lost: back if back is not None else result.scans] = False
+    return np.flatnonzero(keep)
+
+
+def calibrated_config(config: RunConfig, fit: Fit, map: Map, max_range: float) -> tuple[RunConfig, dict[str, Any]]:
+    """The configuration with the fitted values in its own units, and those values."""
+    mixture = fit.mixture
+    if isinstance(mixture, BeamMixture):
+        params = config.filter.beam
+        metres_per_cell = params.metres_per_cell or map.resolution
+        values: dict[str, Any] = {
+            "alpha_hit": mixture.z_hit, "alpha_short": mixture.z_short, "alpha_max": mixture.z_max,
+            "alpha_rand": mixture.z_rand, "sigma_hit": mixture.sigma_hit / metres_per_cell,
+            "metres_per_cell": metres_per_cell,
+            # Max readings must land in the table's last cell, z_max.
+            "table_width": int(round(max_range / metres_per_cell)) + 1,
+        }  # fmt: skip
+        if mixture.short_model == "exponential":
+            values["lambda_short"] = mixture.lambda_short * metres_per_cell
+    else:
+        values = {"z_hit": mixture.z_hit, "z_rand": mixture.z_rand, "sigma_hit": mixture.sigma_hit}
+    section = config.filter.sensor_model
+    return config.with_filter(**{f"{section}.{k}": v for k, v in values.items()}), values
+
+
+def write_outputs(out: OutputDir, args: argparse.Namespace, config: RunConfig, fit: Fit, data: tuple[np.ndarray, ...],
+                  map: Map, max_range: float, provenance: dict[str, Any]) -> RunConfig:  # fmt: skip
+    """calibrated.yaml, calibration.json and residuals.png; returns the calibrated configuration."""
+    calibrated, values = calibrated_config(config, fit, map, max_range)
+    model = config.filter.sensor_model
+    header = (f"# `localizer calibrate` of {args.log} in {args.map} ({fit.beams} beams, code {code_version()}):\n"
+              f"# the {model} section is fitted; the rest is the configuration it localized with.\n")  # fmt: skip
+    out.write_text("calibrated.yaml", header + config_text(calibrated))
+    mixture = dataclasses.asdict(fit.mixture)
+    if mixture.get("short_model") == "linear":
+        mixture.pop("lambda_short")
+    report = {
+        "map": str(args.map), "log": str(args.log), "sensor_model": model, "code_version": code_version(),
+        **provenance, "max_range": max_range,
+        "fitted": mixture, "config_values": {f"{model}.{k}": v for k, v in values.items()},
+        "iterations": fit.iterations, "converged": fit.converged, "beams": fit.beams,
+        "log_likelihood": fit.log_likelihood, "log_likelihood_per_beam": fit.log_likelihood / fit.beams,
+        "log_likelihoods": fit.log_likelihoods.tolist(), "counts": fit.counts,
+    }  # fmt: skip
+    out.write_text("calibration.json", json.dumps(report, indent=2) + "\n")
+    title = f"{args.log.name}: {model} model fitted to {fit.beams} beams of {provenance['scans_used']} scans"
+    out.wrote(plot_residuals(out / "residuals.png", fit, data, title=title).name)
+    return calibrated
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.log.is_file():
+        raise LocalizerError(f"--log {args.log}: no such file")
+    config = build_config(args)
+    map = load_map_of(args.map, args, config)
+    with read_cmu_log(args.log, laser=config.laser, skip_bad_lines=args.skip_bad_lines) as reader:
+        records = list(reader)
+    scans = [r for r in records if isinstance(r, Scan)]
+    if not scans:
+        raise LocalizerError(f"{args.log}: no laser scans")
+    out = OutputDir(args.out, OUTPUTS)
+    out.clear()
+
+    provenance: dict[str, Any] = {"poses": str(args.poses) if args.poses else "localized"}
+    if args.poses is not None:
+        index, poses = known_poses(args.poses, scans)
+    else:
+        result = replay(map, records, config.filter, initial_pose=np.array(args.initial_pose) if args.initial_pose else None,
+                        convergence=config.convergence, source=str(args.log))  # fmt: skip
+        index = localized_poses(result)
+        poses = result.poses[index]
+        provenance.update(converged_scan=result.converged_scan, convergence_losses=len(result.losses))
+    first = scans[0]
+    ranges = np.array([scans[i].ranges for i in index], dtype=float)
+    max_range = config.filter.scan.range_cap(first.range_max)
+    provenance.update(scans=len(scans), scans_used=len(index))
+    if config.filter.sensor_model == "beam":
+        data: tuple[np.ndarray, ...] = beam_samples(map, poses, ranges, first.angles, first.laser_pose, max_range, first.range_min)
+        fit = fit_beam(*data, max_range, short_model=config.filter.beam.short_model)
+        provenance["ray_casting"] = METHOD
+    else:
+        model = LikelihoodFieldModel(map, config.filter.likelihood_field, max_range=max_range, ray_casting=config.filter.ray_casting)
+        data = (endpoint_distances(model, poses, ranges, first.angles, first.laser_pose, first.range_min),)
+        fit = fit_likelihood_field(data[0], max_range)
+    calibrated = write_outputs(out, args, config, fit, data, map, max_range, provenance)
+
+    if not fit.converged:
+        print(f"localizer calibrate: warning: EM stopped after {fit.iterations} iterations before settling", file=sys.stderr)
+    section = calibrated.filter.sensor
+    print(f"fitted the {config.filter.sensor_model} model to {fit.beams} beams of {len(index)} scans in {fit.iterations} "
+          f"EM iterations: " + ", ".join(f"{k}={v:.4g}" for k, v in section.to_dict().items() if isinstance(v, float)))  # fmt: skip
+    print(out.listing())
+    return 0
