@@ -58,7 +58,7 @@ def plot_residuals(path: str | Path, fit: Fit, data: tuple[np.ndarray, ...], *, 
         assert isinstance(mixture, FieldMixture)
         (residual,) = data
         share = 1.0
-        spans = [(0.0, residual.max()), (0.0, 6 * mixture.sigma_hit)]
+        spans = [(0.0, residual.max()), (0.0, min(6 * mixture.sigma_hit, residual.max()))]
         label = "endpoint's distance to the nearest obstacle, m"
         legend = f"histogram ({len(residual)} endpoints)"
         # The field's distances are between cell centres: one bin per cell, centred on its distances.

@@ -29,11 +29,13 @@ import numpy as np
 from localizer.calibration_plot import plot_residuals
 from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
 from localizer.core.grid_map import Map
+from localizer.core.se2 import wrap_angle
 from localizer.core.sensors.likelihood_field import LikelihoodFieldModel
 from localizer.errors import LocalizerError
 from localizer.eval.calibration import BeamMixture, Fit, fit_beam, fit_likelihood_field
 from localizer.eval.calibration_samples import METHOD, beam_samples, endpoint_distances
 from localizer.eval.evaluate import MATCH_TOLERANCE, associate
+from localizer.eval.pose_refinement import refine_poses
 from localizer.io.cmu_log import read_cmu_log
 from localizer.io.records import Scan
 from localizer.io.trajectory import read_tum
@@ -44,6 +46,9 @@ from localizer.version import code_version
 
 OUTPUTS = ("calibrated.yaml", "calibration.json", "residuals.png")
 MODELS = ("beam", "likelihood_field")
+#: Rounds of (fit the beam mixture, refine the poses under it) at most, and the relative change
+#: of sigma_hit between rounds below which they stop.
+REFINE_ROUNDS, REFINE_SETTLED = 6, 0.01
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -62,8 +67,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--sensor-model", choices=MODELS, help="the model to fit (default: the configuration's)")
     parser.add_argument("--poses", type=Path, metavar="TRAJ.tum",
                         help="known robot poses (TUM, e.g. ground truth): calibrate at them instead of localizing")
+    parser.add_argument("--no-refine", action="store_true",
+                        help="calibrate at the filter's estimates as they are, without refining each scan's pose")
     parser.add_argument("--particles", type=int, help="particles of the localization (default: the configuration's)")
     parser.add_argument("--seed", type=int, help="random seed of the localization (default: the configuration's)")
+    parser.add_argument("--threads", type=int, help="ray-casting threads, 0 = all cores (default: the configuration's)")
     parser.add_argument("--initial-pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
                         help="localize by tracking from this map pose (metres, radians) instead of globally")
     parser.add_argument("--skip-bad-lines", action="store_true", help="skip malformed log lines instead of stopping")
@@ -74,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def build_config(args: argparse.Namespace) -> RunConfig:
     """The configuration: defaults, then ``--config``, then the flags."""
     config = load_config(args.config) if args.config is not None else RunConfig()
-    flags = {"particles": args.particles, "seed": args.seed, "sensor_model": args.sensor_model}
+    flags = {"particles": args.particles, "seed": args.seed, "sensor_model": args.sensor_model, "ray_casting.threads": args.threads}
     config = map_config(args, config.with_filter(**{k: v for k, v in flags.items() if v is not None}))
     if config.filter.sensor_model not in MODELS:
         raise LocalizerError(f"calibrate fits the {' or '.join(MODELS)} model, not {config.filter.sensor_model!r}: give --sensor-model")
@@ -100,6 +108,20 @@ def localized_poses(result: ReplayResult) -> np.ndarray:
     for lost, back in result.losses:
         keep[lost: back if back is not None else result.scans] = False
     return np.flatnonzero(keep)
+
+
+def refined(map: Map, poses: np.ndarray, ranges: np.ndarray, scan: Scan, max_range: float, short_model: str) -> tuple[np.ndarray, list[float]]:
+    """The poses refined under a beam mixture fitted at them, in rounds until its sigma_hit settles;
+    and the sigma_hit (m) of each round's fit."""
+    sigmas: list[float] = []
+    for _ in range(REFINE_ROUNDS):
+        fit = fit_beam(*beam_samples(map, poses, ranges, scan.angles, scan.laser_pose, max_range, scan.range_min), max_range, short_model)
+        assert isinstance(fit.mixture, BeamMixture)
+        sigmas.append(fit.mixture.sigma_hit)
+        if len(sigmas) > 1 and abs(sigmas[-1] - sigmas[-2]) < REFINE_SETTLED * sigmas[-2]:
+            break
+        poses = refine_poses(map, poses, ranges, scan.angles, scan.laser_pose, fit.mixture, scan.range_min)
+    return poses, sigmas
 
 
 def calibrated_config(config: RunConfig, fit: Fit, map: Map, max_range: float) -> tuple[RunConfig, dict[str, Any]]:
@@ -173,7 +195,15 @@ def run(args: argparse.Namespace) -> int:
     first = scans[0]
     ranges = np.array([scans[i].ranges for i in index], dtype=float)
     max_range = config.filter.scan.range_cap(first.range_max)
-    provenance.update(scans=len(scans), scans_used=len(index))
+    provenance.update(scans=len(scans), scans_used=len(index), scan_indices=[int(i) for i in index])
+    if args.poses is None and not args.no_refine:
+        start = poses
+        poses, sigmas = refined(map, poses, ranges, first, max_range, config.filter.beam.short_model)
+        provenance["refinement"] = {
+            "sigma_hit_per_round": sigmas,
+            "median_shift_m": float(np.median(np.hypot(*(poses - start)[:, :2].T))),
+            "median_turn_deg": float(np.degrees(np.median(np.abs(wrap_angle(poses[:, 2] - start[:, 2]))))),
+        }
     if config.filter.sensor_model == "beam":
         data: tuple[np.ndarray, ...] = beam_samples(map, poses, ranges, first.angles, first.laser_pose, max_range, first.range_min)
         fit = fit_beam(*data, max_range, short_model=config.filter.beam.short_model)
