@@ -76,9 +76,10 @@ def plot_residuals(path: str | Path, fit: Fit, data: tuple[np.ndarray, ...], *, 
             curves = {"hit": 2 * parts[0], "rand": 2 * parts[1]}
         for name, curve in curves.items():
             ax.plot(grid, curve, lw=1, label=f"z_{name}")
-        ax.plot(grid, sum(curves.values()), color="black", lw=1.5, label="fitted mixture")
+        total = np.sum(list(curves.values()), axis=0)
+        ax.plot(grid, total, color="black", lw=1.5, label="fitted mixture")
         ax.set_yscale(scale)
-        top = 1.5 * max(density.max(), sum(curves.values()).max())
+        top = 1.5 * max(density.max(), total.max())
         ax.set_ylim(1e-4 * top if scale == "log" else 0.0, top)
         ax.set_xlabel(label)
         ax.set_ylabel("density, 1/m")

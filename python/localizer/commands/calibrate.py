@@ -205,8 +205,9 @@ def run(args: argparse.Namespace) -> int:
             "median_turn_deg": float(np.degrees(np.median(np.abs(wrap_angle(poses[:, 2] - start[:, 2]))))),
         }
     if config.filter.sensor_model == "beam":
-        data: tuple[np.ndarray, ...] = beam_samples(map, poses, ranges, first.angles, first.laser_pose, max_range, first.range_min)
-        fit = fit_beam(*data, max_range, short_model=config.filter.beam.short_model)
+        measured, expected = beam_samples(map, poses, ranges, first.angles, first.laser_pose, max_range, first.range_min)
+        data: tuple[np.ndarray, ...] = (measured, expected)
+        fit = fit_beam(measured, expected, max_range, short_model=config.filter.beam.short_model)
         provenance["ray_casting"] = METHOD
     else:
         model = LikelihoodFieldModel(map, config.filter.likelihood_field, max_range=max_range, ray_casting=config.filter.ray_casting)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from scipy import optimize, special, stats
@@ -193,10 +194,13 @@ def _check(name: str, values: np.ndarray, n: int | None = None) -> np.ndarray:
     return values
 
 
-def _iterate(initial: object, step: Callable[[object], tuple[object, float, np.ndarray]], beams: int,
-             max_iterations: int, tolerance: float) -> tuple[object, list[float], np.ndarray, bool]:  # fmt: skip
+Mixture = TypeVar("Mixture", BeamMixture, FieldMixture)
+
+
+def _iterate(initial: Mixture, step: Callable[[Mixture], tuple[Mixture, float, np.ndarray]], beams: int,
+             max_iterations: int, tolerance: float) -> tuple[Mixture, list[float], np.ndarray, bool]:  # fmt: skip
     """The EM loop: ``step(params) -> (new params, log-likelihood at params, responsibilities)``."""
-    params, history = initial, []
+    params, history = initial, list[float]()
     for _ in range(max_iterations):
         new, ll, resp = step(params)
         if history and ll - history[-1] < tolerance * beams:
@@ -260,8 +264,7 @@ def fit_beam(
                           sigma0, lambda0, short_model, float(max_range))  # fmt: skip
     residual_sq = (z - z_star) ** 2
 
-    def step(mixture: object) -> tuple[object, float, np.ndarray]:
-        assert isinstance(mixture, BeamMixture)
+    def step(mixture: BeamMixture) -> tuple[BeamMixture, float, np.ndarray]:
         weighted = mixture.weights[:, None] * mixture.components(z, z_star)
         total = weighted.sum(axis=0)
         resp = weighted / total
@@ -281,11 +284,11 @@ def fit_beam(
                 return float(np.sum(e_short * np.log(np.maximum(short_density(z, z_star, "exponential", lam), 1e-300))))
 
             rate = _maximize(short_objective, e_short.sum() / max(np.sum(e_short * z), 1e-12), rate)
-        new = BeamMixture(*(float(w) for w in weights), sigma, rate, short_model, float(max_range))  # type: ignore[arg-type]
+        z_hit, z_short, z_max, z_rand = (float(w) for w in weights)
+        new = BeamMixture(z_hit, z_short, z_max, z_rand, sigma, rate, short_model, float(max_range))
         return new, float(np.sum(np.log(total))), resp
 
     mixture, history, resp, converged = _iterate(initial, step, len(z), max_iterations, tolerance)
-    assert isinstance(mixture, BeamMixture)
     counts = dict(zip(("hit", "short", "max", "rand"), (float(c) for c in resp.sum(axis=1))))
     return Fit(mixture, np.asarray(history), counts, len(z), converged)
 
@@ -326,8 +329,7 @@ def fit_likelihood_field(
         raise LocalizerError("every endpoint is on an obstacle (all distances 0): sigma_hit cannot be fitted")
     sigma0 = float(np.sqrt(np.median(d_sq))) or float(np.sqrt(d_sq.mean()))
 
-    def step(mixture: object) -> tuple[object, float, np.ndarray]:
-        assert isinstance(mixture, FieldMixture)
+    def step(mixture: FieldMixture) -> tuple[FieldMixture, float, np.ndarray]:
         weighted = mixture.weights[:, None] * mixture.components(d)
         total = weighted.sum(axis=0)
         resp = weighted / total
@@ -338,6 +340,5 @@ def fit_likelihood_field(
         return FieldMixture(float(weights[0]), float(weights[1]), max(sigma, 1e-12), float(max_range)), float(np.sum(np.log(total))), resp
 
     mixture, history, resp, converged = _iterate(FieldMixture(0.8, 0.2, sigma0, float(max_range)), step, len(d), max_iterations, tolerance)
-    assert isinstance(mixture, FieldMixture)
     counts = {"hit": float(resp[0].sum()), "rand": float(resp[1].sum())}
     return Fit(mixture, np.asarray(history), counts, len(d), converged)
