@@ -133,6 +133,10 @@ def test_the_calibrated_config_runs(rooms, tmp_path):
     assert code == 0
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["parameters"]["beam"]["sigma_hit"] == pytest.approx(load_config(out / "calibrated.yaml").filter.beam.sigma_hit)
+    # A run's trajectory as --poses: its scans from the run's convergence on (its summary.json says when), refined.
+    again = calibrate(map_path, sim, config, tmp_path / "again", "--poses", str(tmp_path / "run" / "trajectory.tum"), "--refine")
+    assert again["scan_indices"][0] == summary["first_converged_scan"] and len(again["scan_indices"]) == 200 - summary["first_converged_scan"]
+    assert again["fitted"]["sigma_hit"] == pytest.approx(ROOMS["sigma"], rel=0.10) and "refinement" in again
 
 
 def test_calibrate_the_likelihood_field(rooms, tmp_path):
@@ -160,7 +164,7 @@ def test_bad_input_is_a_clear_error(rooms, tmp_path, capsys):
     assert "too few beams to calibrate: 540" in capsys.readouterr().err
     write_tum(few, times + 100.0, truth)
     assert main([*args, "--poses", str(few)]) == 2
-    assert "no pose is stamped within" in capsys.readouterr().err
+    assert "only 0 of 200 scans" in capsys.readouterr().err
     assert main([*args, "--sensor-model", "beam", "--log", str(tmp_path / "missing.log")]) == 2
     assert "no such file" in capsys.readouterr().err
 

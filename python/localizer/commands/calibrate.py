@@ -2,8 +2,8 @@
 
 The log is localized with the filter (the configuration as ``localizer run`` reads it); the scans
 from convergence on, outside any stretch where it was lost, are taken at their estimated poses
-(or, with ``--poses TRAJ.tum``, every scan at the pose of the trajectory stamped within 10 ms of
-it: ground truth, no localization). At those poses the map predicts each beam (the beam model:
+(or, with ``--poses TRAJ.tum``, every scan at its pose in that trajectory, as ``localizer map``
+matches them: ground truth, or a run's trajectory, from its convergence on). At those poses the map predicts each beam (the beam model:
 the range cast by exact ray marching; the likelihood field: the endpoint's distance to the
 nearest obstacle) and EM fits the model's mixture to the readings
 (:mod:`localizer.eval.calibration`).
@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from localizer.calibration_plot import plot_residuals
+from localizer.commands.map import converged_time
 from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
 from localizer.core.grid_map import Map
 from localizer.core.se2 import wrap_angle
@@ -34,11 +35,11 @@ from localizer.core.sensors.likelihood_field import LikelihoodFieldModel
 from localizer.errors import LocalizerError
 from localizer.eval.calibration import BeamMixture, Fit, fit_beam, fit_likelihood_field
 from localizer.eval.calibration_samples import METHOD, beam_samples, endpoint_distances
-from localizer.eval.evaluate import MATCH_TOLERANCE, associate
 from localizer.eval.pose_refinement import refine_poses
 from localizer.io.cmu_log import read_cmu_log
 from localizer.io.records import Scan
 from localizer.io.trajectory import read_tum
+from localizer.mapping.poses import match_scans
 from localizer.outputs import OutputDir
 from localizer.replay import ReplayResult, replay
 from localizer.run_config import RunConfig, config_text, load_config
@@ -66,9 +67,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", type=Path, help="configuration to localize with and to calibrate (see `localizer config`)")
     parser.add_argument("--sensor-model", choices=MODELS, help="the model to fit (default: the configuration's)")
     parser.add_argument("--poses", type=Path, metavar="TRAJ.tum",
-                        help="known robot poses (TUM, e.g. ground truth): calibrate at them instead of localizing")
-    parser.add_argument("--no-refine", action="store_true",
-                        help="calibrate at the filter's estimates as they are, without refining each scan's pose")
+                        help="known robot poses (TUM: ground truth, or a run's trajectory.tum, from its convergence on): "
+                        "calibrate at them instead of localizing")
+    parser.add_argument("--refine", action=argparse.BooleanOptionalAction,
+                        help="refine each scan's pose under a fitted beam mixture first (default: when localizing, "
+                        "not at --poses; --no-refine: at the filter's estimates as they are)")
     parser.add_argument("--particles", type=int, help="particles of the localization (default: the configuration's)")
     parser.add_argument("--seed", type=int, help="random seed of the localization (default: the configuration's)")
     parser.add_argument("--threads", type=int, help="ray-casting threads, 0 = all cores (default: the configuration's)")
@@ -90,12 +93,13 @@ def build_config(args: argparse.Namespace) -> RunConfig:
 
 
 def known_poses(path: Path, scans: list[Scan]) -> tuple[np.ndarray, np.ndarray]:
-    """The scans stamped within :data:`MATCH_TOLERANCE` of a pose of the TUM file: (indices (S,), poses (S, 3))."""
+    """The scans that have a pose in the TUM file (at their stamp, or interpolated between poses
+    at most 0.5 s apart; from convergence on when the run's ``summary.json`` sits beside it):
+    (indices (S,), poses (S, 3))."""
     times, poses = read_tum(path)
-    truth, scan_index = associate(times, np.array([s.stamp for s in scans]), MATCH_TOLERANCE)
-    if len(scan_index) == 0:
-        raise LocalizerError(f"--poses {path}: no pose is stamped within {MATCH_TOLERANCE * 1000:g} ms of a scan")
-    return scan_index, poses[truth]
+    posed = match_scans(scans, times, poses, start=converged_time(path, times), min_share=0.0, source=str(path))
+    number = {id(scan): i for i, scan in enumerate(scans)}
+    return np.array([number[id(scan)] for scan in posed.scans], dtype=np.intp), posed.poses
 
 
 def localized_poses(result: ReplayResult) -> np.ndarray:
@@ -196,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
     ranges = np.array([scans[i].ranges for i in index], dtype=float)
     max_range = config.filter.scan.range_cap(first.range_max)
     provenance.update(scans=len(scans), scans_used=len(index), scan_indices=[int(i) for i in index])
-    if args.poses is None and not args.no_refine:
+    if args.refine or (args.refine is None and args.poses is None):
         start = poses
         poses, sigmas = refined(map, poses, ranges, first, max_range, config.filter.beam.short_model)
         provenance["refinement"] = {
