@@ -1,6 +1,7 @@
 """``localizer calibrate``: learn a sensor model's intrinsic parameters from a log (Probabilistic Robotics Table 6.2).
 
-The log is localized with the filter (the configuration as ``localizer run`` reads it); the scans
+The log is localized with the filter (the configuration as ``localizer run`` reads it, its sensor
+model whichever model is fitted: the default beam model is the one the project tests most); the scans
 from convergence on, outside any stretch where it was lost, are taken at their estimated poses
 (or, with ``--poses TRAJ.tum``, every scan at its pose in that trajectory, as ``localizer map``
 matches them: ground truth, or a run's trajectory, from its convergence on). At those poses the map predicts each beam (the beam model:
@@ -65,7 +66,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--log", required=True, type=Path, help="CMU log (robotdata*.log[.gz])")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created; an earlier calibration's outputs in it are replaced)")
     parser.add_argument("--config", type=Path, help="configuration to localize with and to calibrate (see `localizer config`)")
-    parser.add_argument("--sensor-model", choices=MODELS, help="the model to fit (default: the configuration's)")
+    parser.add_argument("--sensor-model", choices=MODELS,
+                        help="the model to fit, and select in calibrated.yaml (default: the configuration's); the log is "
+                        "localized with the configuration's model either way")
     parser.add_argument("--poses", type=Path, metavar="TRAJ.tum",
                         help="known robot poses (TUM: ground truth, or a run's trajectory.tum, from its convergence on): "
                         "calibrate at them instead of localizing")
@@ -82,14 +85,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def build_config(args: argparse.Namespace) -> RunConfig:
-    """The configuration: defaults, then ``--config``, then the flags."""
+def build_config(args: argparse.Namespace) -> tuple[RunConfig, str]:
+    """The configuration (defaults, then ``--config``, then the flags) and the model to fit."""
     config = load_config(args.config) if args.config is not None else RunConfig()
-    flags = {"particles": args.particles, "seed": args.seed, "sensor_model": args.sensor_model, "ray_casting.threads": args.threads}
+    flags = {"particles": args.particles, "seed": args.seed, "ray_casting.threads": args.threads}
     config = map_config(args, config.with_filter(**{k: v for k, v in flags.items() if v is not None}))
-    if config.filter.sensor_model not in MODELS:
-        raise LocalizerError(f"calibrate fits the {' or '.join(MODELS)} model, not {config.filter.sensor_model!r}: give --sensor-model")
-    return config
+    model = args.sensor_model or config.filter.sensor_model
+    if model not in MODELS:
+        raise LocalizerError(f"calibrate fits the {' or '.join(MODELS)} model, not {model!r}: give --sensor-model")
+    return config, model
 
 
 def known_poses(path: Path, scans: list[Scan]) -> tuple[np.ndarray, np.ndarray]:
@@ -128,8 +132,8 @@ def refined(map: Map, poses: np.ndarray, ranges: np.ndarray, scan: Scan, max_ran
     return poses, sigmas
 
 
-def calibrated_config(config: RunConfig, fit: Fit, map: Map, max_range: float) -> tuple[RunConfig, dict[str, Any]]:
-    """The configuration with the fitted values in its own units, and those values."""
+def calibrated_config(config: RunConfig, model: str, fit: Fit, map: Map, max_range: float) -> tuple[RunConfig, dict[str, Any]]:
+    """The configuration with ``model`` selected and its fitted values in the configuration's units; and those values."""
     mixture = fit.mixture
     if isinstance(mixture, BeamMixture):
         params = config.filter.beam
@@ -145,17 +149,15 @@ def calibrated_config(config: RunConfig, fit: Fit, map: Map, max_range: float) -
             values["lambda_short"] = mixture.lambda_short * metres_per_cell
     else:
         values = {"z_hit": mixture.z_hit, "z_rand": mixture.z_rand, "sigma_hit": mixture.sigma_hit}
-    section = config.filter.sensor_model
-    return config.with_filter(**{f"{section}.{k}": v for k, v in values.items()}), values
+    return config.with_filter(sensor_model=model, **{f"{model}.{k}": v for k, v in values.items()}), values
 
 
-def write_outputs(out: OutputDir, args: argparse.Namespace, config: RunConfig, fit: Fit, data: tuple[np.ndarray, ...],
-                  map: Map, max_range: float, provenance: dict[str, Any]) -> RunConfig:  # fmt: skip
+def write_outputs(out: OutputDir, args: argparse.Namespace, config: RunConfig, model: str, fit: Fit,
+                  data: tuple[np.ndarray, ...], map: Map, max_range: float, provenance: dict[str, Any]) -> RunConfig:  # fmt: skip
     """calibrated.yaml, calibration.json and residuals.png; returns the calibrated configuration."""
-    calibrated, values = calibrated_config(config, fit, map, max_range)
-    model = config.filter.sensor_model
+    calibrated, values = calibrated_config(config, model, fit, map, max_range)
     header = (f"# `localizer calibrate` of {args.log} in {args.map} ({fit.beams} beams, code {code_version()}):\n"
-              f"# the {model} section is fitted; the rest is the configuration it localized with.\n")  # fmt: skip
+              f"# sensor_model and its {model} section are fitted; the rest is the configuration it localized with.\n")  # fmt: skip
     out.write_text("calibrated.yaml", header + config_text(calibrated))
     mixture = dataclasses.asdict(fit.mixture)
     if mixture.get("short_model") == "linear":
@@ -177,7 +179,7 @@ def write_outputs(out: OutputDir, args: argparse.Namespace, config: RunConfig, f
 def run(args: argparse.Namespace) -> int:
     if not args.log.is_file():
         raise LocalizerError(f"--log {args.log}: no such file")
-    config = build_config(args)
+    config, model = build_config(args)
     map = load_map_of(args.map, args, config)
     with read_cmu_log(args.log, laser=config.laser, skip_bad_lines=args.skip_bad_lines) as reader:
         records = list(reader)
@@ -195,7 +197,8 @@ def run(args: argparse.Namespace) -> int:
                         convergence=config.convergence, source=str(args.log))  # fmt: skip
         index = localized_poses(result)
         poses = result.poses[index]
-        provenance.update(converged_scan=result.converged_scan, convergence_losses=len(result.losses))
+        provenance.update(localized_with=config.filter.sensor_model, converged_scan=result.converged_scan,
+                          convergence_losses=len(result.losses))  # fmt: skip
     first = scans[0]
     ranges = np.array([scans[i].ranges for i in index], dtype=float)
     max_range = config.filter.scan.range_cap(first.range_max)
@@ -208,21 +211,21 @@ def run(args: argparse.Namespace) -> int:
             "median_shift_m": float(np.median(np.hypot(*(poses - start)[:, :2].T))),
             "median_turn_deg": float(np.degrees(np.median(np.abs(wrap_angle(poses[:, 2] - start[:, 2]))))),
         }
-    if config.filter.sensor_model == "beam":
+    if model == "beam":
         measured, expected = beam_samples(map, poses, ranges, first.angles, first.laser_pose, max_range, first.range_min)
         data: tuple[np.ndarray, ...] = (measured, expected)
         fit = fit_beam(measured, expected, max_range, short_model=config.filter.beam.short_model)
         provenance["ray_casting"] = METHOD
     else:
-        model = LikelihoodFieldModel(map, config.filter.likelihood_field, max_range=max_range, ray_casting=config.filter.ray_casting)
-        data = (endpoint_distances(model, poses, ranges, first.angles, first.laser_pose, first.range_min),)
+        field = LikelihoodFieldModel(map, config.filter.likelihood_field, max_range=max_range, ray_casting=config.filter.ray_casting)
+        data = (endpoint_distances(field, poses, ranges, first.angles, first.laser_pose, first.range_min),)
         fit = fit_likelihood_field(data[0], max_range)
-    calibrated = write_outputs(out, args, config, fit, data, map, max_range, provenance)
+    calibrated = write_outputs(out, args, config, model, fit, data, map, max_range, provenance)
 
     if not fit.converged:
         print(f"localizer calibrate: warning: EM stopped after {fit.iterations} iterations before settling", file=sys.stderr)
     section = calibrated.filter.sensor
-    print(f"fitted the {config.filter.sensor_model} model to {fit.beams} beams of {len(index)} scans in {fit.iterations} "
+    print(f"fitted the {model} model to {fit.beams} beams of {len(index)} scans in {fit.iterations} "
           f"EM iterations: " + ", ".join(f"{k}={v:.4g}" for k, v in section.to_dict().items() if isinstance(v, float)))  # fmt: skip
     print(out.listing())
     return 0
