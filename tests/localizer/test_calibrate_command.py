@@ -101,6 +101,22 @@ def check_recovered(report, map_path, sim, noise):
         assert fitted[name] == pytest.approx(value, abs=0.03), name
 
 
+def test_calibrate_the_exponential_short_model(rooms, tmp_path):
+    map_path, sim, config = rooms
+    exponential = tmp_path / "exponential.yaml"
+    exponential.write_text(config.read_text() + "beam:\n  short_model: exponential\n  metres_per_cell: 0.1\n  table_width: 300\n")
+    out = tmp_path / "cal"
+    report = calibrate(map_path, sim, exponential, out, "--poses", str(sim / "ground_truth.tum"))
+    fitted = report["fitted"]
+    assert fitted["short_model"] == "exponential" and fitted["lambda_short"] > 0
+    # The simulator's short readings are linear on [0, z*]: the exponential model takes them as well.
+    check_recovered(report, map_path, sim, ROOMS)
+    beam = load_config(out / "calibrated.yaml").filter.beam
+    assert beam.short_model == "exponential" and beam.metres_per_cell == 0.1 and beam.table_width == 121
+    assert beam.lambda_short == pytest.approx(fitted["lambda_short"] * 0.1)  # per table cell
+    assert beam.sigma_hit == pytest.approx(fitted["sigma_hit"] / 0.1)
+
+
 def test_calibrate_at_the_poses_of_a_localized_run(rooms, tmp_path):
     map_path, sim, config = rooms
     _, truth = read_tum(sim / "ground_truth.tum")
