@@ -1,8 +1,8 @@
 """Scan poses refined to the ones the beam mixture finds most likely: the calibration's pose polish.
 
 A filter's estimate is off by a few centimetres and a fraction of a degree, and that error widens
-the residuals a calibration fits (a sigma_hit of 5 cm comes out near 8 cm at the estimates of a
-default run). Each scan's pose is moved to a local maximum of its log-likelihood under a fitted
+the residuals a calibration fits (a sigma_hit of 5 cm comes out at 7 to 8 cm at the estimates
+of a default run). Each scan's pose is moved to a local maximum of its log-likelihood under a fitted
 beam mixture (:class:`~localizer.eval.calibration.BeamMixture`, ranges cast by exact ray marching)
 by a compass search: try a step either way along x, y and the heading, take the best if it
 improves, else halve the steps; every scan is searched at once, one batched ray cast per step.

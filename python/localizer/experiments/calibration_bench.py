@@ -15,6 +15,8 @@ rays from the true poses of the scans calibrated on): ``z_hit = (1 - s - m - r) 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 from pathlib import Path
 
@@ -50,6 +52,12 @@ def truth(map_path: Path, sim: Path, setting: dict, scans: list[int]) -> dict[st
             "z_max": m * f + (1 - r) * (1 - f), "z_rand": r}  # fmt: skip
 
 
+def quiet(argv: list[str]) -> int:
+    """``localizer ARGV`` without its report on stdout (the table goes there)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        return main(argv)
+
+
 def run_setting(name: str, setting: dict, out: Path) -> list[str]:
     """Simulate, calibrate three ways; the table rows."""
     out.mkdir(parents=True, exist_ok=True)
@@ -59,16 +67,16 @@ def run_setting(name: str, setting: dict, out: Path) -> list[str]:
     laser = ["--beams", str(setting["beams"]), "--fov", str(setting["fov"]), "--range-max", str(setting["range_max"])]
     noise = ["--range-sigma", str(setting["sigma"]), "--short-rate", str(setting["short"]),
              "--max-rate", str(setting["max"]), "--random-rate", str(setting["random"])]  # fmt: skip
-    assert main(["simulate", "--map", str(map_path), "--out", str(sim), "--duration", str(setting["duration"]),
-                 "--seed", str(setting["seed"]), *laser, *noise]) == 0  # fmt: skip
+    assert quiet(["simulate", "--map", str(map_path), "--out", str(sim), "--duration", str(setting["duration"]),
+                  "--seed", str(setting["seed"]), *laser, *noise]) == 0  # fmt: skip
     config = out / "laser.yaml"
     config.write_text(f"laser:\n  beams: {setting['beams']}\n  fov: {setting['fov']}\n  max_range: {setting['range_max']}\n")
     rows = []
     for run, flags in RUNS.items():
         cal = out / run.replace(", ", "_").replace(" ", "_")
         args = [flag.format(sim=sim) for flag in flags]
-        assert main(["calibrate", "--map", str(map_path), "--log", str(sim / "log.log"), "--config", str(config),
-                     "--out", str(cal), *args]) == 0  # fmt: skip
+        assert quiet(["calibrate", "--map", str(map_path), "--log", str(sim / "log.log"), "--config", str(config),
+                      "--out", str(cal), *args]) == 0  # fmt: skip
         report = json.loads((cal / "calibration.json").read_text())
         true = truth(map_path, sim, setting, report["scan_indices"])
         fitted = report["fitted"]
