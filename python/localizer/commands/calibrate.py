@@ -1,10 +1,11 @@
 """``localizer calibrate``: learn a sensor model's intrinsic parameters from a log (Probabilistic Robotics Table 6.2).
 
-The log is localized with the filter (the configuration as ``localizer run`` reads it, its sensor
-model whichever model is fitted: the default beam model is the one the project tests most); the scans
-from convergence on, outside any stretch where it was lost, are taken at their estimated poses
-(or, with ``--poses TRAJ.tum``, every scan at its pose in that trajectory, as ``localizer map``
-matches them: ground truth, or a run's trajectory, from its convergence on). At those poses the map predicts each beam (the beam model:
+The log is localized with the filter (the configuration as ``localizer run`` reads it, with its
+own sensor model whichever model is fitted); the scans from convergence on, outside any stretch
+where it was lost, are taken at their estimated poses, each refined under a beam mixture fitted
+at them (:mod:`localizer.eval.pose_refinement`); or, with ``--poses TRAJ.tum``, every scan at
+its pose in that trajectory, matched as ``localizer map`` matches them (ground truth, or a run's
+trajectory from its convergence on). At those poses the map predicts each beam (the beam model:
 the range cast by exact ray marching; the likelihood field: the endpoint's distance to the
 nearest obstacle) and EM fits the model's mixture to the readings
 (:mod:`localizer.eval.calibration`).
