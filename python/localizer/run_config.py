@@ -7,11 +7,17 @@ mapping per model or concern (``ray_casting:``, ``scan:``, ``beam:``, ``odometry
 ``localizer config`` prints it with every default and a comment per parameter; ``localizer run
 --config FILE`` reads such a file back (any subset of the keys; the rest take their defaults).
 Files of the earlier flat layout (``sigma_hit: 5.0``, ``laser_beams: 180``, ...) are read too.
+
+``profile: NAME`` (or ``localizer run --profile NAME``) starts from a shipped configuration file,
+``localizer/profiles/NAME.yaml``, instead of the defaults: the file's other keys, and the flags,
+override it. Profiles hold what one robot or map needs and others must not inherit
+(``cmu-wean``: the wide hit model the Wean map's misfit needs).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +46,35 @@ RUN_FLAT_KEYS: dict[str, tuple[str, str]] = {
 }
 
 
+def profiles() -> list[str]:
+    """The names of the shipped profiles (``localizer/profiles/*.yaml``)."""
+    folder = importlib.resources.files("localizer") / "profiles"
+    return sorted(f.name.removesuffix(".yaml") for f in folder.iterdir() if f.name.endswith(".yaml"))
+
+
+def profile_values(name: str) -> dict[str, Any]:
+    """The mapping of a shipped profile.
+
+    Raises
+    ------
+    LocalizerError
+        For an unknown name (listing the known ones).
+    """
+    if not isinstance(name, str) or name not in profiles():
+        raise LocalizerError(f"unknown profile {name!r}; the profiles are: {', '.join(profiles())}")
+    text = (importlib.resources.files("localizer") / "profiles" / f"{name}.yaml").read_text(encoding="utf-8")
+    return yaml.safe_load(text) or {}
+
+
+def _over(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """``values`` over ``base``, section mappings merged key by key."""
+    merged = dict(base)
+    for key, value in values.items():
+        both = isinstance(value, dict) and isinstance(merged.get(key), dict)
+        merged[key] = {**merged[key], **value} if both else value
+    return merged
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a replay reads besides its inputs.
@@ -52,22 +87,30 @@ class RunConfig:
     convergence : Convergence
     map : ImageMap
         The resolution, origin and thresholds of a plain image map (others state their own).
+    profile : str or None
+        The shipped profile the values started from (:func:`profile_values`), if any.
     """
 
     filter: FilterConfig = field(default_factory=FilterConfig)
     laser: LaserLayout = LaserLayout()
     convergence: Convergence = Convergence()
     map: ImageMap = ImageMap()
+    profile: str | None = None
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> "RunConfig":
-        """From a nested mapping (:meth:`to_dict`'s layout, any subset), a flat one, or a mix.
+        """From a nested mapping (:meth:`to_dict`'s layout, any subset), a flat one, or a mix; with
+        ``profile: NAME``, over that profile's values instead of the defaults.
 
         Raises
         ------
         LocalizerError
-            Naming unknown keys and bad values.
+            Naming unknown keys, bad values and an unknown profile.
         """
+        values = dict(values)
+        profile = values.pop("profile", None)
+        if profile is not None:
+            values = _over(profile_values(profile), values)
         known = {*TOP_LEVEL, *SECTIONS, *FLAT_KEYS, "deterministic", *RUN_SECTIONS, *RUN_FLAT_KEYS}
         unknown = sorted(str(k) for k in set(values) - known)
         if unknown:
@@ -91,11 +134,13 @@ class RunConfig:
             LaserLayout.from_dict(run["laser"]),
             Convergence.from_dict(run["convergence"]),
             ImageMap.from_dict(run["map"]),
+            profile,
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """The nested mapping :meth:`from_dict` reads."""
-        return {**self.filter.to_dict(), **{name: getattr(self, name).to_dict() for name in RUN_SECTIONS}}
+        """The nested mapping :meth:`from_dict` reads (every value; the profile's name for the record)."""
+        values = {**self.filter.to_dict(), **{name: getattr(self, name).to_dict() for name in RUN_SECTIONS}}
+        return values if self.profile is None else {"profile": self.profile, **values}
 
     @classmethod
     def documentation(cls) -> dict[str, str]:
@@ -136,6 +181,8 @@ def config_text(config: RunConfig | None = None) -> str:
         "",
     ]
     docs = RunConfig.documentation()
+    start = f"profile: {config.profile}" if config.profile is not None else "# profile: NAME"
+    lines.append(f"{start}  # start from a shipped profile, one of {profiles()} (the keys below override it)")
     lines += [f"{key}: {_yaml_value(values[key])}  # {docs[key]}" for key in TOP_LEVEL]
     for name, params in {**SECTIONS, **RUN_SECTIONS}.items():
         lines += ["", f"# --- {_title(params)}", f"{name}:"]
@@ -143,14 +190,23 @@ def config_text(config: RunConfig | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def load_config(path: str | Path) -> RunConfig:
+def load_config(path: str | Path | None, profile: str | None = None) -> RunConfig:
     """Read a configuration file written like :func:`config_text` (YAML mapping).
+
+    Parameters
+    ----------
+    path : path or None
+        The file; None: the defaults (or ``profile``'s values).
+    profile : str, optional
+        Start from this profile instead of the file's ``profile:`` (``--profile`` over ``--config``).
 
     Raises
     ------
     LocalizerError
         For a missing file, invalid YAML (with its line), a non-mapping, unknown keys, bad values.
     """
+    if path is None:
+        return RunConfig.from_dict({} if profile is None else {"profile": profile})
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -169,6 +225,8 @@ def load_config(path: str | Path) -> RunConfig:
         values = {}
     if not isinstance(values, dict):
         raise LocalizerError(f"{path}: a configuration is a mapping of 'key: value' lines")
+    if profile is not None:
+        values["profile"] = profile
     try:
         return RunConfig.from_dict(values)
     except LocalizerError as error:

@@ -13,7 +13,7 @@ from localizer.core.config import FilterConfig
 from localizer.core.grid_map import Map
 from localizer.errors import LocalizerError
 from localizer.eval.evaluate import evaluate
-from localizer.experiments.sim_table import SIM_FILTER, THRESHOLDS, laser_range_filter
+from localizer.experiments.sim_table import SIM_FILTER, THRESHOLDS
 from localizer.io.bag_writer import BagWriter
 from localizer.io.records import LaserLayout, Odometry, Scan
 from localizer.io.ros_bag import BagReader, read_map_topic
@@ -42,8 +42,7 @@ def drive(map: Map, laser: LaserLayout = CMU_LIKE, duration: float = 8.0, seed: 
 
 def localize(map: Map, sim: Simulation, log: Path, out: Path, seed: int = 1) -> dict:
     """Track the drive from a bag (the simulation table's filter and start) and evaluate it."""
-    laser = sim.config.laser
-    config = FilterConfig().updated({**laser_range_filter(laser, 0.05), **SIM_FILTER, "seed": seed})
+    config = FilterConfig().updated({**SIM_FILTER, "seed": seed})
     init = config.initialization
     initial = sim.scan_truth[0] + np.random.default_rng(seed).normal(0.0, [init.sigma_xy, init.sigma_xy, init.sigma_theta])
     with BagReader(log) as records:

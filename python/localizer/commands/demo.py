@@ -32,7 +32,8 @@ NOISE = "some"
 #: shrinks once the robot is found (enough on this floor; the Wean logs' defaults use 40x). The
 #: giant lookup table (built in a second or two here), few beams and an update every 40 cm (or
 #: 0.3 rad) keep it to seconds. The sensor table of one map cell per table cell spanning the 20 m
-#: range, and sigma_hit, are pinned: the demo was tuned with them, whatever the run defaults become.
+#: range, sigma_hit (6 cells of the floor's 5 cm) and the squash are pinned: the demo was tuned with
+#: them, whatever the run defaults become.
 DEMO_FILTER = {
     "particles": 5000,
     "initial_particles_factor": 10.0,
@@ -43,7 +44,8 @@ DEMO_FILTER = {
     "scan.max_range": 20.0,
     "beam.table_width": 401,
     "beam.metres_per_cell": 0.0,
-    "beam.sigma_hit": 6.0,
+    "beam.sigma_hit": 0.3,
+    "beam.squash": 0.1,
 }
 
 

@@ -32,7 +32,7 @@ from localizer.errors import LocalizerError
 from localizer.io.cmu_log import count_scans, read_cmu_log
 from localizer.outputs import OutputDir, partial_path, write_text_atomic
 from localizer.replay import ReplayResult, ReplayStep, replay
-from localizer.run_config import RunConfig, load_config
+from localizer.run_config import RunConfig, load_config, profiles
 
 #: Everything a run may write into --out (an earlier run's are removed first).
 OUTPUTS = ("trajectory.tum", "summary.json", "trajectory.png", "replay.mp4", "replay.gif", "result.bag", "result/")
@@ -52,6 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source.add_argument("--bag", type=Path, help="ROS 1 .bag file or ROS 2 bag directory (sqlite3 or MCAP)")
     parser.add_argument("--out", type=Path, help="output directory (created; an earlier run's outputs in it are replaced)")
     parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`); flags override it")
+    parser.add_argument("--profile", choices=profiles(),
+                        help="start from a shipped profile (the configuration file and the flags override it); "
+                        "cmu-wean: the wide hit model the CMU Wean map needs")
     parser.add_argument("--particles", type=int, help=f"number of particles (default {defaults.particles})")
     parser.add_argument("--beams", type=int,
                         help=f"beams per scan used by the sensor model, 0 = all (default {defaults.scan.beams})")
@@ -76,7 +79,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def build_config(args: argparse.Namespace) -> RunConfig:
     """The configuration: defaults, then the ``--config`` file, then the flags."""
-    config = load_config(args.config) if args.config is not None else RunConfig()
+    config = load_config(args.config, args.profile)
     flags = {
         "particles": args.particles,
         "seed": args.seed,

@@ -32,7 +32,6 @@ from localizer.experiments.executor import (
 )  # fmt: skip
 from localizer.io.cmu_log import read_cmu_log
 from localizer.io.maps import load_map
-from localizer.io.records import LaserLayout
 from localizer.io.trajectory import read_tum
 from localizer.replay import Convergence, ReplayResult, ReplayStep, replay
 from localizer.sim.simulator import NOISE_LEVELS, Simulation, SimulationConfig, simulate
@@ -47,21 +46,18 @@ MAPS = {
 THRESHOLDS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
 MODES = ("tracking", "global")
 #: Filter settings on top of the run defaults for every run, pinned so that the table can be
-#: reproduced whatever the defaults become: the sensor model, gates and motion noise the table
-#: was measured with; 5000 particles, KLD-sampling up to 10 times as many; augmented MCL's
-#: recovery on; no clusters kept alive (``keep_modes`` came later, chosen on the Wean logs). The
-#: ray-casting range is the simulated laser's, and the beam-model table spans it
-#: (:func:`laser_range_filter`).
+#: reproduced whatever the defaults become: the gates and motion noise the table was measured
+#: with; 5000 particles, KLD-sampling up to 10 times as many; augmented MCL's recovery on; no
+#: clusters kept alive (``keep_modes`` came later, chosen on the Wean logs). The sensor models
+#: take their defaults, which follow from the map and the simulated laser (the range cap is its
+#: saturation range, and the beam model's derived table spans it).
 SIM_FILTER: dict[str, Any] = {
     "ray_casting.method": "rm",
     "particles": 5000,
     "initial_particles_factor": 10.0,
     "scan.beams": 60,
-    "beam.sigma_hit": 8.0,
-    "beam.squash": 1 / 2.2,
     "update.min_d": 0.05,
     "update.min_a": 0.05,
-    "beam.metres_per_cell": 0.05,
     "odometry.alpha1": 0.05,
     "odometry.alpha2": 0.05,
     "odometry.alpha3": 0.05,
@@ -76,17 +72,6 @@ SIM_FILTER: dict[str, Any] = {
 #: denser the initial cloud, the smaller that offset. KLD-sampling shrinks it to 5000 at the
 #: first resampling, so the density costs one update.
 MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"initial_particles_factor": 40.0}}
-
-
-def laser_range_filter(laser: LaserLayout, metres_per_cell: float) -> dict[str, Any]:
-    """Filter settings that see as far as ``laser``: a beam-model table of ``metres_per_cell``
-    cells that spans its saturation range (``z_max >= max_range``); the range cap is the laser's.
-
-    A shorter cap throws away what the far end of a corridor says about the position along it:
-    with 20 m on the basement's longer corridors the estimate slipped along them by decimetres
-    under "more" odometry noise.
-    """
-    return {"beam.table_width": int(np.ceil(laser.max_range / metres_per_cell)) + 1}
 
 
 @dataclass(frozen=True)
@@ -125,10 +110,8 @@ def simulate_drive(map: Map, noise: str, seed: int, *, duration: float = 60.0, k
 
 
 def table_config(sim: Simulation, mode: str, seed: int, filter_overrides: dict[str, Any] | None = None) -> FilterConfig:
-    """The table's filter for a drive: :data:`SIM_FILTER`, :data:`MODE_FILTER`, the laser's range, ``seed``."""
-    overrides = {**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {})}
-    laser_range = laser_range_filter(sim.config.laser, overrides["beam.metres_per_cell"])
-    return FilterConfig().updated({**laser_range, **overrides, "seed": seed})
+    """The table's filter for a drive: :data:`SIM_FILTER`, :data:`MODE_FILTER`, ``seed``."""
+    return FilterConfig().updated({**SIM_FILTER, **MODE_FILTER[mode], **(filter_overrides or {}), "seed": seed})
 
 
 def tracking_start(sim: Simulation, config: FilterConfig) -> np.ndarray:

@@ -21,33 +21,63 @@ from localizer.errors import LocalizerError
 SHORT_MODELS = ("linear", "exponential")
 
 
+#: The largest table a derived resolution makes (cells per axis, 32 MiB of float64): a finer map
+#: than ``max_range / (MAX_DERIVED_WIDTH - 1)`` gets coarser table cells instead of a larger table.
+MAX_DERIVED_WIDTH = 2048
+
+
+def derived_sigma_hit(range_noise: float, map_resolution: float, metres_per_cell: float = 0.0) -> float:
+    """The hit width a model derives when ``sigma_hit`` is 0, metres (the rule of :class:`BeamParams`).
+
+    ``sqrt(range_noise^2 + map_resolution^2 + metres_per_cell^2 / 6)``: the laser's own noise; the
+    map's, one cell (a wall lies anywhere within its boundary cell, std ``r / sqrt(12)`` along its
+    normal, growing as ``1 / cos`` of the incidence along an oblique ray, and a mapped wall is placed
+    to about a cell: one cell covers both); and the rounding of the reading and of the cast range
+    to table cells, ``c^2 / 12`` each (0 for a model without a table).
+    """
+    return float(np.sqrt(range_noise**2 + map_resolution**2 + metres_per_cell**2 / 6.0))
+
+
 @dataclass(frozen=True)
 class BeamParams(Params):
     """Parameters of the beam model (``sensor_model: beam``), Probabilistic Robotics section 6.3.
 
     Ranges enter the table in cells of ``metres_per_cell``; the table spans cells
-    ``0 .. table_width - 1``, the last being ``z_max``, where max-range readings land.
+    ``0 .. table_width - 1``, the last being ``z_max``, where max-range readings land. Unless set,
+    the table and the hit width follow from the map and the laser (:meth:`resolved`):
+
+    - ``metres_per_cell`` = the map's resolution ``r`` (a finer table cannot say more than the
+      map), coarsened to ``max_range / (MAX_DERIVED_WIDTH - 1)`` if the table would be larger;
+    - ``table_width`` = ``ceil(max_range / metres_per_cell) + 1``: ``z_max`` at the range cap;
+    - ``sigma_hit`` = ``sqrt(range_noise^2 + r^2 + metres_per_cell^2 / 6)`` metres
+      (:func:`derived_sigma_hit`: the laser's noise, one map cell, and the rounding of both the
+      reading and the cast range to a table cell).
+
+    Maps that misfit their scans by more than that (the CMU Wean map, 15-25 cm) need a wider hit
+    model: ``localizer run --profile cmu-wean``.
     """
 
     section = "beam"
 
-    table_width: int = param(410, "table size W (cells 0..W-1, z_max = W-1; 410 x 0.2 m covers 81.83 m)")
-    sigma_hit: float = param(5.0, "std of the hit Gaussian, table cells (5 = 1 m at 0.2 m per cell)")
+    table_width: int = param(0, "table size W (cells 0..W-1, z_max = W-1); 0 = spanning the range cap")
+    sigma_hit: float = param(0.0, "std of the hit Gaussian, metres; 0 = sqrt(range_noise^2 + r^2 + metres_per_cell^2 / 6), r the map resolution")
+    range_noise: float = param(0.03, "the laser's range noise std, metres (SICK LMS / Hokuyo UTM class: 1-3 cm); only for a derived sigma_hit")
     alpha_hit: float = param(0.74, "mixture weight of hits (AMCL z_hit)")
     alpha_short: float = param(0.07, "mixture weight of short readings (AMCL z_short)")
     alpha_max: float = param(0.07, "mixture weight of max-range readings (AMCL z_max)")
     alpha_rand: float = param(0.12, "mixture weight of random readings (AMCL z_rand)")
     short_model: str = param("linear", f"short-reading model, one of {list(SHORT_MODELS)}")
-    lambda_short: float = param(0.05, "rate of the exponential short model, per table cell")
-    metres_per_cell: float = param(0.2, "metres per table cell; 0 = the map resolution")
-    squash: float = param(0.1, "exponent on each beam's likelihood (overconfidence guard; chosen on the Wean logs)")
+    lambda_short: float = param(0.25, "rate of the exponential short model, per metre")
+    metres_per_cell: float = param(0.0, "metres per table cell; 0 = the map resolution (coarser if the table would pass 2048 cells)")
+    squash: float = param(1 / 2.2, "exponent on each beam's likelihood (overconfidence guard for correlated beams; the MIT RSS lab's 1/2.2)")
 
     def problems(self) -> list[str]:
         return failed(
-            (self.table_width >= 2, "table_width must be >= 2"),
-            (self.sigma_hit > 0, "sigma_hit must be > 0 table cells"),
+            (self.table_width == 0 or self.table_width >= 2, "table_width must be >= 2 (or 0: spanning the range cap)"),
+            (self.sigma_hit >= 0, "sigma_hit must be >= 0 metres (0 = derived)"),
+            (self.range_noise >= 0, "range_noise must be >= 0 metres"),
             (self.short_model in SHORT_MODELS, f"short_model must be one of {list(SHORT_MODELS)}"),
-            (self.lambda_short > 0, "lambda_short must be > 0 per table cell"),
+            (self.lambda_short > 0, "lambda_short must be > 0 per metre"),
             (self.squash > 0, "squash must be > 0"),
             (self.metres_per_cell >= 0, "metres_per_cell must be >= 0 (0 = the map resolution)"),
             (
@@ -56,6 +86,16 @@ class BeamParams(Params):
                 "alpha_* must be >= 0 and not all zero",
             ),
         )
+
+    def resolved(self, map_resolution: float, max_range: float) -> tuple[float, int, float]:
+        """(metres_per_cell, table_width, sigma_hit metres) for a map and range cap: the set values,
+        the derived ones (the class docstring's rules) where they are 0."""
+        metres_per_cell = self.metres_per_cell
+        if not metres_per_cell:
+            metres_per_cell = max(map_resolution, max_range / (MAX_DERIVED_WIDTH - 1))
+        width = self.table_width or int(np.ceil(max_range / metres_per_cell - 1e-9)) + 1
+        sigma = self.sigma_hit or derived_sigma_hit(self.range_noise, map_resolution, metres_per_cell)
+        return metres_per_cell, max(width, 2), sigma
 
 
 def beam_model_table(
@@ -154,6 +194,8 @@ class BeamModel:
 
     Attributes
     ----------
+    metres_per_cell, sigma_hit : float
+        The table's cell and the hit width in metres, as set or derived (:meth:`BeamParams.resolved`).
     table : ndarray, shape (T, T)
         Likelihoods ``p(z | d)`` indexed ``[z, d]`` in table cells (``beam_model_table``).
     prepared_table : rangelib.SensorTable
@@ -165,24 +207,24 @@ class BeamModel:
         self.max_range = float(max_range)
         self.threads = ray_casting.threads
         self.squash = params.squash
-        metres_per_cell = params.metres_per_cell or map.resolution
-        reach = (params.table_width - 1) * metres_per_cell
-        if reach < self.max_range - metres_per_cell / 2:  # a max reading must round into z_max
+        self.metres_per_cell, width, self.sigma_hit = params.resolved(map.resolution, self.max_range)
+        reach = (width - 1) * self.metres_per_cell
+        if reach < self.max_range - self.metres_per_cell / 2:  # a max reading must round into z_max
             raise LocalizerError(
-                f"the beam table reaches {reach:g} m ({params.table_width} cells of {metres_per_cell:g} m) but the "
-                f"max range is {self.max_range:g} m: raise beam.table_width or beam.metres_per_cell"
+                f"the beam table reaches {reach:g} m ({width} cells of {self.metres_per_cell:g} m) but the "
+                f"max range is {self.max_range:g} m: raise beam.table_width or beam.metres_per_cell (or set 0)"
             )
         self.caster = caster if caster is not None else ray_casting.make_caster(map.grid, self.max_range)
         self.table = np.ascontiguousarray(
             beam_model_table(
-                params.table_width,
-                params.sigma_hit,
+                width,
+                self.sigma_hit / self.metres_per_cell,
                 params.alpha_hit,
                 params.alpha_short,
                 params.alpha_max,
                 params.alpha_rand,
                 params.short_model,
-                params.lambda_short,
+                params.lambda_short * self.metres_per_cell,
             )
         )
         self.prepared_table = rangelib.SensorTable(self.table)  # its logs, taken once
@@ -215,7 +257,7 @@ class BeamModel:
             angles,
             ranges,
             self.prepared_table,
-            metres_per_cell=self.params.metres_per_cell or None,  # 0: the kernel uses the grid resolution
+            metres_per_cell=self.metres_per_cell,
             sensor_offset=tuple(float(v) for v in laser_pose),
             squash=self.params.squash,
             log=True,

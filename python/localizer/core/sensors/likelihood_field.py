@@ -28,25 +28,33 @@ import rangelib
 from localizer.core.casters import RayCasting
 from localizer.core.grid_map import Map
 from localizer.core.params import Params, failed, param
+from localizer.core.sensors.beam import derived_sigma_hit
 from localizer.errors import LocalizerError
 
 
 @dataclass(frozen=True)
 class LikelihoodFieldParams(Params):
-    """Parameters of the likelihood field model (``sensor_model: likelihood_field``), AMCL's names in brackets."""
+    """Parameters of the likelihood field model (``sensor_model: likelihood_field``), AMCL's names in brackets.
+
+    Unless set, ``sigma_hit`` follows from the map and the laser as the beam model's does
+    (:func:`~localizer.core.sensors.beam.derived_sigma_hit` without a table):
+    ``sqrt(range_noise^2 + r^2)``, ``r`` the map resolution.
+    """
 
     section = "likelihood_field"
 
-    sigma_hit: float = param(0.2, "std of the endpoint's distance to the nearest obstacle, metres (laser_sigma_hit)")
+    sigma_hit: float = param(0.0, "std of the endpoint's distance to the nearest obstacle, metres; 0 = sqrt(range_noise^2 + r^2), r the map resolution (laser_sigma_hit)")
+    range_noise: float = param(0.03, "the laser's range noise std, metres (SICK LMS / Hokuyo UTM class: 1-3 cm); only for a derived sigma_hit")
     z_hit: float = param(0.95, "weight of the hit Gaussian (laser_z_hit)")
     z_rand: float = param(0.05, "weight of the uniform random reading, over the range cap (laser_z_rand)")
     max_dist: float = param(2.0, "distances are capped here, metres (laser_likelihood_max_dist)")
-    squash: float = param(1.0, "exponent on each beam's likelihood (overconfidence guard)")
+    squash: float = param(1 / 2.2, "exponent on each beam's likelihood (overconfidence guard for correlated beams; the MIT RSS lab's 1/2.2)")
     unknown_is_far: bool = param(False, "score an endpoint in a (non-blocking) unknown cell as max_dist away (AMCL: by its distance)")
 
     def problems(self) -> list[str]:
         return failed(
-            (self.sigma_hit > 0, "sigma_hit must be > 0 metres"),
+            (self.sigma_hit >= 0, "sigma_hit must be >= 0 metres (0 = derived)"),
+            (self.range_noise >= 0, "range_noise must be >= 0 metres"),
             (self.z_hit >= 0 and self.z_rand >= 0 and self.z_hit + self.z_rand > 0, "z_hit and z_rand must be >= 0, not both 0"),
             (self.max_dist > 0, "max_dist must be > 0 metres"),
             (self.squash > 0, "squash must be > 0"),
@@ -68,6 +76,11 @@ class LikelihoodFieldModel:
         Only its ``threads`` are read (the model casts no rays).
     caster : ignored
         Accepted for the registry's common signature.
+
+    Attributes
+    ----------
+    sigma_hit : float
+        The hit width, metres, as set or derived.
     """
 
     def __init__(self, map: Map, params: LikelihoodFieldParams, *, max_range: float, ray_casting: RayCasting, caster: Any = None) -> None:
@@ -75,6 +88,7 @@ class LikelihoodFieldModel:
         self.max_range = float(max_range)
         self.threads = ray_casting.threads
         self.squash = params.squash
+        self.sigma_hit = params.sigma_hit or derived_sigma_hit(params.range_noise, map.resolution)
         blocking = map.grid.occupied
         # Obstacle cells next to a crossable cell (the world outside the grid is empty).
         contour = blocking & ndimage.binary_dilation(~blocking, np.ones((3, 3), bool), border_value=1)
@@ -114,7 +128,7 @@ class LikelihoodFieldModel:
             np.ascontiguousarray(poses, dtype=float),
             np.ascontiguousarray(angles, dtype=float),
             np.ascontiguousarray(ranges, dtype=float),
-            sigma_hit=p.sigma_hit,
+            sigma_hit=self.sigma_hit,
             z_hit=p.z_hit,
             z_rand=p.z_rand,
             range_max=self.max_range,

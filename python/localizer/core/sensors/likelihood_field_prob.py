@@ -112,7 +112,7 @@ class LikelihoodFieldProbModel(LikelihoodFieldModel):
             np.ascontiguousarray(poses, dtype=float),
             np.ascontiguousarray(angles, dtype=float),
             ranges,
-            sigma_hit=p.sigma_hit,
+            sigma_hit=self.sigma_hit,
             z_hit=p.z_hit,
             z_rand=p.z_rand,
             range_max=self.max_range,

@@ -1,6 +1,6 @@
 # The simulation table (python -m localizer.experiments.sim_table) as a sweep: 2 maps x 3 noise
-# levels x 3 seeds x 2 modes = 36 cases, the same filter (sim_table.SIM_FILTER, the beam-model
-# table spanning the simulated laser's 81.83 m) and the same figures. From the project root:
+# levels x 3 seeds x 2 modes = 36 cases, the same filter (sim_table.SIM_FILTER: the sensor model
+# at its defaults, derived from the map and the laser) and the same figures. From the project root:
 #
 #     localizer sweep python/localizer/experiments/specs/sim_table.yaml --out sim-sweep
 map:
@@ -13,10 +13,6 @@ config:
   particles: 5000
   initial_particles_factor: 10.0
   scan.beams: 60
-  beam.sigma_hit: 8.0
-  beam.squash: 0.45454545454545453   # 1 / 2.2
-  beam.metres_per_cell: 0.05
-  beam.table_width: 1638             # ceil(81.83 m / 0.05 m) + 1
   update.min_d: 0.05
   update.min_a: 0.05
   odometry.alpha1: 0.05
