@@ -1,7 +1,7 @@
 """Replay recorded logs over many seeds and measure success and scan fit: the defaults' check.
 
-For each (log, seed): a global-localization replay with the default configuration (seed
-changed), then :class:`~localizer.eval.scan_fit.ScanFit` over the scans after convergence. A run
+For each (log, seed): a global-localization replay with the default configuration (or a
+profile's, ``--profile``; another sensor model, ``--sensor-model``; seed changed), then :class:`~localizer.eval.scan_fit.ScanFit` over the scans after convergence. A run
 succeeds when it converges, at least ``min_agreement`` of the beams agree in at least
 ``min_scan_share`` of those scans, and the local search's median best offset is under
 ``max_offset_m`` and ``max_offset_deg``.
@@ -9,7 +9,8 @@ succeeds when it converges, at least ``min_agreement`` of the beams agree in at 
 Run as a script it prints a Markdown table::
 
     python -m localizer.experiments.log_benchmark --map ../shared/data/cmu-wean/wean.dat.gz \\
-        --log ../shared/data/cmu-wean/robotdata1.log.gz --log ../shared/data/cmu-wean/robotdata2.log.gz --seeds 10
+        --log ../shared/data/cmu-wean/robotdata1.log.gz --log ../shared/data/cmu-wean/robotdata2.log.gz --seeds 10 \\
+        [--profile cmu-wean] [--sensor-model likelihood_field]
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from localizer.eval.scan_fit import FitReport, ScanFit
 from localizer.io.cmu_log import read_cmu_log
 from localizer.io.maps import load_map
 from localizer.replay import replay
-from localizer.run_config import RunConfig
+from localizer.core.sensors import SENSOR_MODELS
+from localizer.run_config import RunConfig, load_config, profiles
 
 # What a successful run of the defaults shows.
 MIN_AGREEMENT = 0.7  # share of a scan's beams within the tolerance
@@ -115,20 +117,25 @@ def run_log(map: Map, log: str | Path, seed: int, config: RunConfig | None = Non
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Success and scan fit of the default filter on logs, over seeds.")
+    parser = argparse.ArgumentParser(description="Success and scan fit of the default filter (or a profile's) on logs, over seeds.")
     parser.add_argument("--map", required=True, type=Path)
     parser.add_argument("--log", required=True, type=Path, action="append", help="a log (repeat for several)")
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1")
     parser.add_argument("--search-every", type=int, default=10)
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--profile", choices=profiles(), help="start from this shipped profile instead of the defaults")
+    parser.add_argument("--sensor-model", choices=list(SENSOR_MODELS), help="the sensor model (default: the configuration's)")
     args = parser.parse_args(argv)
+    config = load_config(None, args.profile)
+    if args.sensor_model is not None:
+        config = config.with_filter(sensor_model=args.sensor_model)
     start = time.perf_counter()
     map = load_map(args.map)
     print(f"map loaded in {time.perf_counter() - start:.1f} s\n\n{HEADER}", flush=True)
     runs = []
     for log in args.log:
         for seed in range(args.seeds):
-            runs.append(run_log(map, log, seed, search_every=args.search_every, threads=args.threads))
+            runs.append(run_log(map, log, seed, config, search_every=args.search_every, threads=args.threads))
             print(runs[-1].row(), flush=True)
     for log in args.log:
         mine = [r for r in runs if r.log == log.name]
