@@ -32,7 +32,7 @@ from localizer.core.config import FilterConfig
 from localizer.core.estimate import Estimate
 from localizer.core.filter import ParticleFilter
 from localizer.core.grid_map import Map
-from localizer.convergence import Convergence, settle
+from localizer.convergence import Convergence, Posterior, settle
 from localizer.core.landmarks import LandmarkMap
 from localizer.core.se2 import compose, relative
 from localizer.errors import LocalizerError
@@ -124,6 +124,8 @@ class ReplayResult:
         The replay was stopped (Ctrl-C, SIGTERM) before the records ended.
     landmark_observations, landmark_updates : int
         Landmark observation records seen, and how many of them updated the filter.
+    posterior : Posterior or None
+        The final cloud's modes and state (:meth:`Convergence.posterior`).
 
     A stream without scans has one entry (S) per landmark observation instead of per scan, no
     ``ranges`` (shape (0,)) and no ``angles``.
@@ -153,6 +155,7 @@ class ReplayResult:
     interrupted: bool = False
     landmark_observations: int = 0
     landmark_updates: int = 0
+    posterior: Posterior | None = None
 
     @property
     def scans(self) -> int:
@@ -203,6 +206,7 @@ class ReplayResult:
                 "covariance": np.asarray(self.estimate.covariance, dtype=float).tolist(),
                 "cluster_weight": float(self.estimate.weight),
             },
+            "posterior": self.posterior.to_dict() if self.posterior is not None else None,
         }
 
 
@@ -388,4 +392,5 @@ def replay(
         losses=settling.losses,
         stable_scan=settling.stable_scan,
         interrupted=interrupted,
+        posterior=convergence.posterior(pf.particles, pf.weights, config.estimate.cells),
     )

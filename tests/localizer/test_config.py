@@ -26,7 +26,9 @@ def changed(value, key: str):
         return OTHER_CHOICE[key]
     if isinstance(value, (list, tuple)):
         return [v + 0.5 for v in value]
-    return value + 1 if value == 0 or key in ("kld_z", "init_sigma_theta") else value * 2 if value < 0.5 else value / 2
+    if value == 0:
+        return 2 if key == "table_width" else 1  # a table spans at least 2 cells
+    return value + 1 if key in ("kld_z", "init_sigma_theta") else value * 2 if value < 0.5 else value / 2
 
 
 def test_every_section_is_a_parameter_class_with_documented_fields():
@@ -48,7 +50,7 @@ def test_nested_round_trip_and_dotted_updates():
     assert other.particles == 123 and other.beam.sigma_hit == 3.0 and other.resampling.threshold == 0.25
     assert other.resampling.kld_z == config.resampling.kld_z  # the rest of the section kept
     assert FilterConfig.from_dict(other.to_dict()) == other
-    assert config.beam.sigma_hit == 5.0  # frozen: the original is unchanged
+    assert config.beam.sigma_hit == 0.0  # frozen: the original (derived from the map) is unchanged
 
 
 def test_every_key_of_the_flat_layout_lands_in_its_section():

@@ -189,7 +189,7 @@ def test_tracking_in_the_stata_basement(seed):
     angles = np.linspace(-3 * np.pi / 4, 3 * np.pi / 4, 181)
     offset = np.array([0.2, 0.0, 0.0])
     truth_caster = rangelib.Bresenham(stata.grid, 15.0)
-    pf = make_filter(stata, 15.0, particles=1000, metres_per_cell=0.1, sigma_hit=3.0, threads=1, seed=seed)
+    pf = make_filter(stata, 15.0, particles=1000, metres_per_cell=0.1, sigma_hit=0.3, threads=1, seed=seed)
     pf.initialize_pose(truth[0] + [0.1, -0.1, 0.05], np.diag([0.15**2, 0.15**2, 0.1**2]))
     errors = []
     for pose, delta in zip(truth[1:], odometry):
@@ -227,7 +227,8 @@ def test_global_initialization_keeps_clear_of_walls(rooms):
 
 def recovering_filter(rooms, **changes):
     values = dict(particles=2000, initial_particles_factor=1.0, resample_threshold=1.0,
-                  recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, keep_modes=0, sigma_hit=3.0)
+                  recovery_alpha_slow=0.05, recovery_alpha_fast=0.5, keep_modes=0, sigma_hit=0.6,
+                  metres_per_cell=0.2, table_width=410, squash=0.1)
     return make_filter(rooms, **(values | changes))
 
 

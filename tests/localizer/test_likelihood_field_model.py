@@ -74,7 +74,7 @@ def test_an_endpoint_deep_inside_a_solid_block_is_no_hit():
     occupied = np.zeros((100, 100), bool)
     occupied[20:80, 40:90] = True  # a solid block 3 m deep
     map = Map.from_occupancy(occupied, 0.05)
-    lf = model(map, 10.0)
+    lf = model(map, 10.0, sigma_hit=0.2, squash=1.0)
     pose = np.array([[1.0, 2.5, 0.0]])  # facing the block's face at x = 2.0
     surface, deep = (lf.log_weights(pose, np.array([r]), np.zeros(1), np.zeros(3))[0] for r in (1.0, 2.5))
     p = lf.params
@@ -89,7 +89,7 @@ def test_an_endpoint_deep_inside_a_solid_block_is_no_hit():
 
 
 def test_bad_parameters_are_clear_errors():
-    for bad in ({"sigma_hit": 0.0}, {"max_dist": -1.0}, {"z_hit": 0.0, "z_rand": 0.0}, {"squash": 0.0}):
+    for bad in ({"sigma_hit": -0.1}, {"max_dist": -1.0}, {"z_hit": 0.0, "z_rand": 0.0}, {"squash": 0.0}):
         with pytest.raises(LocalizerError, match="likelihood_field parameter"):
             LikelihoodFieldParams(**bad)
     with pytest.raises(LocalizerError, match="cannot build the likelihood field"):

@@ -93,7 +93,7 @@ def test_a_lost_cloud_keeps_every_beam():
         {"beam_skip_threshold": 1.5},
         {"beam_skip_threshold": float("nan")},
         {"beam_skip_error_threshold": -0.1},
-        {"sigma_hit": 0.0},
+        {"sigma_hit": -0.1},
     ],
 )
 def test_bad_parameters_are_clear_errors(bad):

@@ -20,7 +20,8 @@ from localizer.replay import replay
 
 # Explicit gates and sensor parameters: these tests are about the loop, not the tuned defaults.
 CONFIG = FilterConfig(particles=1000, seed=1).updated({
-    "ray_casting.threads": 1, "scan.beams": 30, "beam.sigma_hit": 2.0, "beam.squash": 0.5,
+    "ray_casting.threads": 1, "scan.beams": 30, "beam.sigma_hit": 0.4, "beam.squash": 0.5,
+    "beam.metres_per_cell": 0.2, "beam.table_width": 410,
     "update.min_d": 0.05, "update.min_a": 0.05,
 })  # fmt: skip
 

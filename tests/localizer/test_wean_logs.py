@@ -1,4 +1,8 @@
-"""The default configuration on the real Wean Hall logs, 3 seeds each (issue 5).
+"""The ``cmu-wean`` profile on the real Wean Hall logs, 3 seeds each (issue 5).
+
+The profile, not the plain defaults: the Wean map misfits the scans by 15-25 cm, more than the
+hit width the defaults derive from its 10 cm cells, and the profile holds the wide hit model
+that the map needs (BENCHMARKS.md has both, and the likelihood field).
 
 What holds for every seed (0, 1, 2) of both logs: global localization converges, every seed of
 a log ends in the same place, and after convergence the trajectory runs inside the map's free
@@ -19,7 +23,7 @@ import pytest
 from localizer.io.maps import load_map
 from localizer.io.cmu_log import read_cmu_log
 from localizer.replay import ReplayResult, replay as replay_records
-from localizer.run_config import RunConfig
+from localizer.run_config import load_config
 from localizer.eval.scan_fit import FitReport, ScanFit
 from shared_data import DATA as SHARED
 
@@ -39,8 +43,8 @@ def wean():
 
 @lru_cache(maxsize=None)
 def replay(log: str, seed: int) -> ReplayResult:
-    """One default replay per (log, seed), shared by the tests below."""
-    config = RunConfig().with_filter(seed=seed)
+    """One replay of the profile per (log, seed), shared by the tests below."""
+    config = load_config(None, "cmu-wean").with_filter(seed=seed)
     with read_cmu_log(DATA / log, laser=config.laser) as records:
         return replay_records(wean(), records, config.filter, convergence=config.convergence)
 

@@ -235,6 +235,8 @@ def run(args: argparse.Namespace) -> int:
               "after it ends", file=sys.stderr)
     if bad_lines:
         print(f"localizer run: skipped {len(bad_lines)} malformed line(s), first at line {bad_lines[0]}", file=sys.stderr)
+    if result.posterior is not None and result.posterior.state == "ambiguous":
+        print(f"localizer run: warning: the posterior is {result.posterior.text()} (see summary.json)", file=sys.stderr)
     if not result.converged:
         print("localizer run: warning: the estimate did not converge (see summary.json)", file=sys.stderr)
     elif result.stable_scan is None:
@@ -243,7 +245,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         x, y, theta = result.estimate.pose
         print(f"{result.scans} scans in {result.wall_seconds:.1f} s ({result.scans / result.wall_seconds:.0f} scans/s), "
-              f"{convergence_text(result)}; final pose x={x:.2f} m y={y:.2f} m theta={np.degrees(theta):.1f} deg")
+              f"{convergence_text(result)}; final pose x={x:.2f} m y={y:.2f} m theta={np.degrees(theta):.1f} deg"
+              + ("" if result.posterior is None else f"; at the end: {result.posterior.text()}"))
         print(out.listing())
     return 130 if result.interrupted else 0
 
