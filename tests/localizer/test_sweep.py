@@ -34,7 +34,7 @@ EIGHT: dict[str, Any] = {
     "initial": "tracking",
     "config": SMALL,
     "grid": {"ray_casting.method": ["rm", "cddt"]},
-    "random": {"draws": 2, "beam.sigma_hit": [4.0, 10.0]},
+    "random": {"draws": 2, "beam.sigma_hit": [0.2, 0.5]},
 }
 #: Columns that differ between two runs of the same cases.
 TIMING = {"wall_s", "worker"}
@@ -62,7 +62,7 @@ def test_ray_and_the_local_pool_give_identical_results(ray_local, tmp_path):
     assert row["status"] == "ok" and float(row["position_rmse_m"]) < 0.5 and int(row["scans"]) == 40
     assert {r["ray_casting.method"] for r in ray_rows.values()} == {"rm", "cddt"}
     assert len({r["beam.sigma_hit"] for r in ray_rows.values()}) == 4  # 2 draws per grid point, drawn apart
-    assert all(4.0 <= float(r["beam.sigma_hit"]) <= 10.0 for r in ray_rows.values())
+    assert all(0.2 <= float(r["beam.sigma_hit"]) <= 0.5 for r in ray_rows.values())
     assert {r["seed"] for r in ray_rows.values()} == {"1", "2"}
     # The workers ran the cases: a Ray worker process is not this one.
     assert all(r["worker"] and r["error"] == "" for r in ray_rows.values())

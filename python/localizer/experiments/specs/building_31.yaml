@@ -7,6 +7,6 @@ map: ../shared/data/mit-stata/building_31.yaml
 simulate: {duration: 30, noise: some}
 seeds: [1, 2, 3]
 initial: tracking
-config: {scan.beams: 60, update.min_d: 0.05, update.min_a: 0.05, beam.table_width: 1638}
+config: {scan.beams: 60, update.min_d: 0.05, update.min_a: 0.05}
 grid: {particles: [1000, 5000], ray_casting.method: [rm, cddt]}
-random: {draws: 4, beam.sigma_hit: {loguniform: [3.0, 12.0]}}
+random: {draws: 4, beam.sigma_hit: {loguniform: [0.15, 0.6]}}   # metres
