@@ -207,6 +207,7 @@ class ReplayResult:
                 "cluster_weight": float(self.estimate.weight),
             },
             "posterior": self.posterior.to_dict() if self.posterior is not None else None,
+            "cluster_weight_per_scan": [round(float(w), 3) for w in self.cluster_weights],  # the heaviest mode's
         }
 
 

@@ -68,6 +68,9 @@ def test_two_identical_rooms_leave_two_modes_and_the_summary_says_ambiguous(conf
         assert mode["weight"] > 0.1
     assert abs(modes[0]["pose"][0] - modes[1]["pose"][0]) == pytest.approx(TWIN, abs=0.1)
     assert modes[0]["weight"] + modes[1]["weight"] > 0.9
+    # Per scan, the heaviest mode's weight: split from the first update to the last.
+    per_scan = result.summary()["cluster_weight_per_scan"]
+    assert len(per_scan) == len(truth) and max(per_scan[5:]) < 0.9
     assert "ambiguous between" in result.posterior.text()
 
 
