@@ -91,3 +91,19 @@ def test_the_cmu_wean_profile_is_the_wide_hit_model_and_files_and_flags_override
     assert load_config(file, "cmu-wean").filter.beam.sigma_hit == 1.0
     with pytest.raises(LocalizerError, match="unknown profile 'nope'.*cmu-wean"):
         load_config(None, "nope")
+
+
+def test_run_takes_the_profile_under_its_config_file_and_flags(tmp_path):
+    from localizer.cli import build_parser
+    from localizer.commands.run import build_config
+
+    file = tmp_path / "c.yaml"
+    file.write_text("beam:\n  squash: 0.3\n")
+    base = ["run", "--map", "m.yaml", "--log", "l.log", "--out", str(tmp_path / "out")]
+    args = build_parser().parse_args([*base, "--profile", "cmu-wean", "--config", str(file), "--particles", "900"])
+    config = build_config(args)
+    assert (config.profile, config.filter.beam.sigma_hit, config.filter.beam.squash, config.filter.particles) == (
+        "cmu-wean", 1.0, 0.3, 900)
+    assert build_config(build_parser().parse_args(base)).filter.beam.sigma_hit == 0.0  # derived
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([*base, "--profile", "nope"])
