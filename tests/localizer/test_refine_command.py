@@ -49,7 +49,7 @@ def test_refine_on_wean_brings_the_misfit_near_zero(tmp_path):
     wean = DATA / "cmu-wean"
     out = tmp_path / "refine"
     assert main(["refine", "--map", str(wean / "wean.dat.gz"), "--log", str(wean / "robotdata1.log.gz"), "--out", str(out),
-                 "--rounds", "1"]) == 0
+                 "--rounds", "1", "--profile", "cmu-wean"]) == 0
     rounds = json.loads((out / "refine.json").read_text())["rounds"]
     before, after = (r["logs"]["robotdata1"] for r in rounds)
     assert before["median_residual_m"] > 0.15  # the Wean map's walls are drawn thick

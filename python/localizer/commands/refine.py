@@ -29,7 +29,7 @@ from localizer.io.maps import load_map
 from localizer.io.records import Record, Scan
 from localizer.mapping import PosedScans, build_map
 from localizer.replay import Convergence, ReplayResult, replay
-from localizer.run_config import RunConfig, load_config
+from localizer.run_config import load_config, profiles
 
 TOLERANCE = 0.2  # metres: a beam fits when its reading is this close to the cast range
 
@@ -53,6 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="from round 1 on, track from the previous round's first converged estimate instead of "
                         "localizing globally (the scans before it left out): for maps of part of a building")
     parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`)")
+    parser.add_argument("--profile", choices=profiles(), help="start from a shipped profile (see `localizer run --profile`)")
     parser.add_argument("--particles", type=int, help="number of particles")
     parser.add_argument("--seed", type=int, help="random seed")
     add_mapping_flags(parser, resolution_default="the starting map's")
@@ -100,7 +101,7 @@ def extent_of(values: list[str], map: Map) -> tuple[float, float, float, float] 
 def run(args: argparse.Namespace) -> int:
     if args.rounds < 0:
         raise LocalizerError(f"--rounds must be >= 0, got {args.rounds}")
-    config = load_config(args.config) if args.config is not None else RunConfig()
+    config = load_config(args.config, args.profile)
     flags = {"particles": args.particles, "seed": args.seed, "ray_casting.threads": args.threads}
     config = config.with_filter(**{k: v for k, v in flags.items() if v is not None})
     records = {}
