@@ -7,9 +7,10 @@ kept modes use) with their weights, and whether it is "converged" (one tight mod
 ``min_weight`` of the weight: the filter's own odds that the robot is anywhere else are at most
 ``1 - min_weight``, 1 in 10 by default), "ambiguous" (no mode does, but a few tight modes hold that
 much together: the posterior names several places, and no single one is reported as the answer),
-or "not converged" (the weight is spread). :func:`settle` reads the per-scan outcomes of that test the way a user reads a run: the robot was
-localized at the first scan after which the test held for a sustained stretch, and any later
-stretch where it failed is a loss, listed with the scan where it held again.
+or "not converged" (the weight is spread). :func:`settle` reads the per-scan outcomes of that
+test the way a user reads a run: the robot was localized at the first scan after which the test
+held for a sustained stretch, and any later stretch where it failed is a loss, listed with the
+scan where it held again.
 """
 
 from __future__ import annotations
@@ -20,9 +21,6 @@ import numpy as np
 
 from localizer.core.estimate import Estimate, cluster_labels, weighted_covariance, weighted_mean
 from localizer.core.params import Params, param
-
-POSTERIOR_STATES = ("converged", "ambiguous", "not converged")
-
 
 @dataclass(frozen=True)
 class Mode:
@@ -51,7 +49,8 @@ class Mode:
 
 @dataclass(frozen=True)
 class Posterior:
-    """What a cloud holds (see :meth:`Convergence.posterior`): its state and its modes, heaviest first."""
+    """What a cloud holds (see :meth:`Convergence.posterior`): its state ("converged", "ambiguous" or
+    "not converged") and its modes, heaviest first."""
 
     state: str
     modes: list[Mode]
