@@ -130,7 +130,10 @@ def test_landmarks_break_the_symmetry_the_laser_cannot():
     map = Map.from_occupancy(occupied, 0.05, (0.0, 0.0, 0.0))
     truth = np.array([2.0, 1.5, 0.4])
     mirrored = np.array([8.0 - 2.0, 5.0 - 1.5, 0.4 - np.pi])
-    cfg = config(particles=2000, initial_particles_factor=20.0, update={"min_d": 0.0, "min_a": 0.0})
+    # A wide hit model (1 m on 0.2 m cells): a sharp one would settle between the two candidates
+    # on the first scan, by which initial particle fell nearest (e^30 apart), before any landmark.
+    cfg = config(particles=2000, initial_particles_factor=20.0, update={"min_d": 0.0, "min_a": 0.0},
+                 beam={"sigma_hit": 1.0, "squash": 0.1, "metres_per_cell": 0.2, "table_width": 410})
     scan_model = SENSOR_MODELS["beam"].build(map, cfg.beam, max_range=CMU_LASER.max_range, ray_casting=cfg.ray_casting)
     ranges = rangelib.Bresenham(map.grid, CMU_LASER.max_range).calc_range_repeat_angles(
         laser_poses(truth, CMU_LASER.offset)[None, :], CMU_LASER.angles())[0].astype(float)
@@ -160,8 +163,11 @@ def test_simulate_and_run_with_landmark_files_end_to_end(basement_map, landmarks
     assert max(r.ranges.max() for r in observations if len(r.ranges)) <= 10.0 + 0.3
     assert (sim / "landmarks.yaml").is_file()
     out = tmp_path / "out"
-    # Sigmas twice the simulated noise: a margin against particle depletion after a global start with one landmark in view.
-    (tmp_path / "c.yaml").write_text(f"landmarks: {{sigma_r: {2 * SIGMA_R}, sigma_phi: {2.5 * SIGMA_PHI}}}\n")
+    # Sigmas twice the simulated noise: a margin against particle depletion after a global start with one landmark in view;
+    # and a wide laser model (1 m on 0.2 m cells): with the sharp default, 2000 particles settle on the first scans
+    # before the landmarks have been seen from more than a place or two.
+    (tmp_path / "c.yaml").write_text(f"landmarks: {{sigma_r: {2 * SIGMA_R}, sigma_phi: {2.5 * SIGMA_PHI}}}\n"
+                                     "beam: {sigma_hit: 1.0, squash: 0.1, metres_per_cell: 0.2, table_width: 410}\n")
     assert main(["run", "--map", str(BASEMENT), "--log", str(sim / "log.log"), "--landmarks", str(sim / "landmarks.yaml"),
                  "--config", str(tmp_path / "c.yaml"), "--particles", "2000", "--out", str(out), "--quiet"]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
