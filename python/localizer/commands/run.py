@@ -78,7 +78,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def build_config(args: argparse.Namespace) -> RunConfig:
-    """The configuration: defaults, then the ``--config`` file, then the flags."""
+    """The configuration: defaults (or the ``--profile``), then the ``--config`` file, then the flags."""
     config = load_config(args.config, args.profile)
     flags = {
         "particles": args.particles,
