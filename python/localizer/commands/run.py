@@ -32,7 +32,7 @@ from localizer.errors import LocalizerError
 from localizer.io.cmu_log import count_scans, read_cmu_log
 from localizer.outputs import OutputDir, partial_path, write_text_atomic
 from localizer.replay import ReplayResult, ReplayStep, replay
-from localizer.run_config import RunConfig, load_config
+from localizer.run_config import RunConfig, load_config, profiles
 
 #: Everything a run may write into --out (an earlier run's are removed first).
 OUTPUTS = ("trajectory.tum", "summary.json", "trajectory.png", "replay.mp4", "replay.gif", "result.bag", "result/")
@@ -52,6 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source.add_argument("--bag", type=Path, help="ROS 1 .bag file or ROS 2 bag directory (sqlite3 or MCAP)")
     parser.add_argument("--out", type=Path, help="output directory (created; an earlier run's outputs in it are replaced)")
     parser.add_argument("--config", type=Path, help="configuration file (see `localizer config`); flags override it")
+    parser.add_argument("--profile", choices=profiles(),
+                        help="start from a shipped profile (the configuration file and the flags override it); "
+                        "cmu-wean: the wide hit model the CMU Wean map needs")
     parser.add_argument("--particles", type=int, help=f"number of particles (default {defaults.particles})")
     parser.add_argument("--beams", type=int,
                         help=f"beams per scan used by the sensor model, 0 = all (default {defaults.scan.beams})")
@@ -75,8 +78,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def build_config(args: argparse.Namespace) -> RunConfig:
-    """The configuration: defaults, then the ``--config`` file, then the flags."""
-    config = load_config(args.config) if args.config is not None else RunConfig()
+    """The configuration: defaults (or the ``--profile``), then the ``--config`` file, then the flags."""
+    config = load_config(args.config, args.profile)
     flags = {
         "particles": args.particles,
         "seed": args.seed,
@@ -232,6 +235,8 @@ def run(args: argparse.Namespace) -> int:
               "after it ends", file=sys.stderr)
     if bad_lines:
         print(f"localizer run: skipped {len(bad_lines)} malformed line(s), first at line {bad_lines[0]}", file=sys.stderr)
+    if result.posterior is not None and result.posterior.state == "ambiguous":
+        print(f"localizer run: warning: the posterior is {result.posterior.text()} (see summary.json)", file=sys.stderr)
     if not result.converged:
         print("localizer run: warning: the estimate did not converge (see summary.json)", file=sys.stderr)
     elif result.stable_scan is None:
@@ -240,7 +245,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         x, y, theta = result.estimate.pose
         print(f"{result.scans} scans in {result.wall_seconds:.1f} s ({result.scans / result.wall_seconds:.0f} scans/s), "
-              f"{convergence_text(result)}; final pose x={x:.2f} m y={y:.2f} m theta={np.degrees(theta):.1f} deg")
+              f"{convergence_text(result)}; final pose x={x:.2f} m y={y:.2f} m theta={np.degrees(theta):.1f} deg"
+              + ("" if result.posterior is None else f"; at the end: {result.posterior.text()}"))
         print(out.listing())
     return 130 if result.interrupted else 0
 
