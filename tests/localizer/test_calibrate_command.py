@@ -85,9 +85,10 @@ def test_calibrate_recovers_the_simulated_beam_noise(setting, rooms, tmp_path):
         assert fitted[name] == pytest.approx(value, abs=0.03), name
     assert report["converged"] and report["scans_used"] == report["scans"]
 
-    # The configuration file holds them in its own units (beam: table cells), and `run` takes it.
+    # The configuration file holds them in metres, the table's rounding (c^2 / 12 for the reading and
+    # for the cast range) added to the hit width, and `run` takes it.
     beam = load_config(out / "calibrated.yaml").filter.beam
-    assert beam.sigma_hit * beam.metres_per_cell == pytest.approx(fitted["sigma_hit"])
+    assert beam.sigma_hit**2 == pytest.approx(fitted["sigma_hit"] ** 2 + beam.metres_per_cell**2 / 6)
     assert (beam.alpha_hit, beam.alpha_short, beam.alpha_max, beam.alpha_rand) == pytest.approx(
         (fitted["z_hit"], fitted["z_short"], fitted["z_max"], fitted["z_rand"]))
     assert round(noise["range_max"] / beam.metres_per_cell) == beam.table_width - 1  # max readings land in z_max
@@ -113,8 +114,8 @@ def test_calibrate_the_exponential_short_model(rooms, tmp_path):
     check_recovered(report, map_path, sim, ROOMS)
     beam = load_config(out / "calibrated.yaml").filter.beam
     assert beam.short_model == "exponential" and beam.metres_per_cell == 0.1 and beam.table_width == 121
-    assert beam.lambda_short == pytest.approx(fitted["lambda_short"] * 0.1)  # per table cell
-    assert beam.sigma_hit == pytest.approx(fitted["sigma_hit"] / 0.1)
+    assert beam.lambda_short == pytest.approx(fitted["lambda_short"])  # per metre
+    assert beam.sigma_hit**2 == pytest.approx(fitted["sigma_hit"] ** 2 + 0.1**2 / 6)
 
 
 def test_calibrate_at_the_poses_of_a_localized_run(rooms, tmp_path):
@@ -190,7 +191,10 @@ def test_a_localization_that_never_converges_is_a_clear_error(rooms, tmp_path, c
     short_log = tmp_path / "short.log"  # the first second: too few scans for a global localization to settle
     lines = (sim / "log.log").read_text().splitlines()
     short_log.write_text("\n".join(line for line in lines if float(line.split()[-1]) < 1.0) + "\n")
-    code = main(["calibrate", "--map", str(map_path), "--log", str(short_log), "--config", str(config),
+    # A wide, squashed hit model: a second of scans cannot make a global cloud settle with it.
+    wide = tmp_path / "wide.yaml"
+    wide.write_text(config.read_text() + "beam:\n  sigma_hit: 1.0\n  squash: 0.05\n")
+    code = main(["calibrate", "--map", str(map_path), "--log", str(short_log), "--config", str(wide),
                  "--out", str(tmp_path / "o"), "--particles", "300"])  # fmt: skip
     assert code == 2
     assert "did not converge" in capsys.readouterr().err

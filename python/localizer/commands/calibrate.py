@@ -11,8 +11,8 @@ nearest obstacle) and EM fits the model's mixture to the readings
 (:mod:`localizer.eval.calibration`).
 
 Writes to ``--out``: ``calibrated.yaml`` (the configuration with the fitted values, in its own
-units: the beam model's ``sigma_hit`` and ``lambda_short`` per table cell of
-``metres_per_cell``, which the file pins; the likelihood field's in metres), ``calibration.json``
+units, metres: the beam model's ``sigma_hit`` with its table's rounding added, the table's
+``metres_per_cell`` and ``table_width`` pinned), ``calibration.json``
 (the fitted values in metres, iterations, log-likelihood, counts, the scans used) and
 ``residuals.png`` (the fitted mixture over the histogram of the residuals).
 """
@@ -137,17 +137,19 @@ def calibrated_config(config: RunConfig, model: str, fit: Fit, map: Map, max_ran
     """The configuration with ``model`` selected and its fitted values in the configuration's units; and those values."""
     mixture = fit.mixture
     if isinstance(mixture, BeamMixture):
-        params = config.filter.beam
-        metres_per_cell = params.metres_per_cell or map.resolution
+        metres_per_cell = config.filter.beam.resolved(map.resolution, max_range)[0]
         values: dict[str, Any] = {
             "alpha_hit": mixture.z_hit, "alpha_short": mixture.z_short, "alpha_max": mixture.z_max,
-            "alpha_rand": mixture.z_rand, "sigma_hit": mixture.sigma_hit / metres_per_cell,
+            "alpha_rand": mixture.z_rand,
+            # The fit compares exact ranges; the table rounds the reading and the cast range to its
+            # cells besides (c^2 / 12 each, the derived rule's term), so the file's hit width has it too.
+            "sigma_hit": float(np.hypot(mixture.sigma_hit, metres_per_cell / np.sqrt(6.0))),
             "metres_per_cell": metres_per_cell,
             # Max readings must land in the table's last cell, z_max.
             "table_width": int(round(max_range / metres_per_cell)) + 1,
         }  # fmt: skip
         if mixture.short_model == "exponential":
-            values["lambda_short"] = mixture.lambda_short * metres_per_cell
+            values["lambda_short"] = mixture.lambda_short
     else:
         values = {"z_hit": mixture.z_hit, "z_rand": mixture.z_rand, "sigma_hit": mixture.sigma_hit}
     return config.with_filter(sensor_model=model, **{f"{model}.{k}": v for k, v in values.items()}), values
