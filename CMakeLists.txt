@@ -37,6 +37,10 @@ add_library(rangelib STATIC
   cpp/src/structure_file.cpp
   cpp/src/likelihood_field.cpp
   cpp/src/mapping.cpp
+  cpp/src/clusters.cpp
+  cpp/src/resampling.cpp
+  cpp/src/filter_core.cpp
+  cpp/src/filter_resample.cpp
 )
 # Its loop of std::floor vectorizes only without -ftrapping-math (see the file).
 set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
@@ -71,6 +75,7 @@ if(RANGELIB_PYTHON)
     cpp/bindings/giant_lut.cpp
     cpp/bindings/likelihood_field.cpp
     cpp/bindings/mapping.cpp
+    cpp/bindings/filter_core.cpp
   )
   target_link_libraries(_rangelib PRIVATE rangelib)
   install(TARGETS _rangelib DESTINATION rangelib)

@@ -12,5 +12,6 @@ void bind_cddt(pybind11::module_& m);           // CDDT
 void bind_giant_lut(pybind11::module_& m);      // GiantLUT
 void bind_likelihood_field(pybind11::module_& m);  // LikelihoodField
 void bind_mapping(pybind11::module_& m);        // LogOddsGrid
+void bind_filter_core(pybind11::module_& m);    // FilterCore, samplers, clusters, estimate
 
 }  // namespace rangelib::bindings

@@ -32,4 +32,5 @@ PYBIND11_MODULE(_rangelib, m) {
   bind_giant_lut(m);
   bind_likelihood_field(m);
   bind_mapping(m);
+  bind_filter_core(m);
 }

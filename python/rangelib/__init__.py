@@ -8,14 +8,24 @@ The ray casters share one batched API (``calc_range``, ``calc_range_many``,
 from rangelib._rangelib import (
     CDDT,
     Bresenham,
+    FilterCore,
     GiantLUT,
     LikelihoodField,
     LogOddsGrid,
     OccupancyGrid,
     RayMarching,
     SensorTable,
+    cluster_labels,
+    draw,
+    draw_counts,
+    estimate_pose,
     hardware_threads,
+    kld_particles,
+    occupied_buckets,
+    philox4x32,
+    sampler_uniforms,
 )
 
 __all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "LikelihoodField", "LogOddsGrid",
-           "hardware_threads"]
+           "hardware_threads", "FilterCore", "philox4x32", "sampler_uniforms", "draw", "draw_counts", "cluster_labels",
+           "occupied_buckets", "kld_particles", "estimate_pose"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from localizer.errors import LocalizerError
-from localizer.core.estimate import cluster_labels, estimate_pose, weighted_covariance, weighted_mean
+from localizer.core.estimate import cluster_labels, estimate_pose
 
 
 def cloud(rng, centre, n, sigma=(0.1, 0.1, 0.05)):
@@ -17,9 +17,9 @@ def cloud(rng, centre, n, sigma=(0.1, 0.1, 0.05)):
 
 def test_circular_mean_across_the_seam():
     particles = np.array([[0.0, 0.0, np.pi - 0.1], [0.0, 0.0, -np.pi + 0.1], [0.0, 0.0, -np.pi + 0.3]])
-    pose = weighted_mean(particles, np.array([1.0, 1.0, 0.0]))
+    pose = estimate_pose(particles, np.array([1.0, 1.0, 0.0]), "mean").pose
     assert abs(abs(pose[2]) - np.pi) < 1e-12  # not 0, which a plain mean would give
-    pose = weighted_mean(particles, np.array([1.0, 0.0, 1.0]))
+    pose = estimate_pose(particles, np.array([1.0, 0.0, 1.0]), "mean").pose
     assert pose[2] == pytest.approx(-np.pi + 0.1)
 
 
@@ -27,8 +27,7 @@ def test_covariance_matches_numpy_and_wraps_heading():
     rng = np.random.default_rng(0)
     particles = cloud(rng, np.array([2.0, -1.0, np.pi]), 5000, sigma=(0.3, 0.2, 0.1))
     weights = rng.random(5000)
-    mean = weighted_mean(particles, weights)
-    cov = weighted_covariance(particles, weights, mean)
+    cov = estimate_pose(particles, weights, "mean").covariance
     unwrapped = particles.copy()
     unwrapped[:, 2] = np.unwrap(np.where(unwrapped[:, 2] < 0, unwrapped[:, 2] + 2 * np.pi, unwrapped[:, 2]))
     reference = np.cov(unwrapped.T, aweights=weights, bias=True)

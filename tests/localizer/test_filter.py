@@ -128,11 +128,11 @@ def test_tiny_likelihoods_do_not_underflow(rooms):
 def test_all_nan_weights_reset_to_uniform(rooms):
     pf = make_filter(rooms, particles=100, resample_threshold=0.0)
     pf.initialize_pose([3.0, 1.0, 0.5])
-    pf.particles[:] = np.nan
+    pf.particles = np.full((100, 3), np.nan)
     pf.update(np.full(10, 1.0), np.linspace(-1, 1, 10), laser_pose=CENTRE)
     assert pf.weight_resets == 1
     np.testing.assert_array_equal(pf.weights, np.full(100, 1 / 100))
-    pf.particles[:50] = [3.0, 1.0, 0.5]  # some particles finite again: no reset
+    pf.particles = np.r_[np.tile([3.0, 1.0, 0.5], (50, 1)), np.full((50, 3), np.nan)]  # some finite again: no reset
     pf.update(np.full(10, 1.0), np.linspace(-1, 1, 10), laser_pose=CENTRE)
     assert pf.weight_resets == 1 and pf.weights[50:].sum() == 0
 
@@ -311,7 +311,7 @@ def kld(pf: ParticleFilter, particles: np.ndarray) -> int:
     cfg = pf.config
     xy, theta = cfg.estimate.cells
     res = cfg.resampling
-    return kld_count(particles, (xy, xy, theta), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
+    return kld_count(particles, (xy, theta), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
 
 
 def two_modes(rooms, light_log_weight: float, **changes) -> ParticleFilter:

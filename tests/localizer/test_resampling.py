@@ -1,4 +1,4 @@
-"""Each resampler is unbiased; ESS and the resampling rule."""
+"""Each resampler (C++, rangelib.draw) is unbiased and exact; the resampling rule."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from localizer.errors import LocalizerError
-from localizer.core.resampling import RESAMPLERS, draw_counts, effective_sample_size, resampler, should_resample
+import rangelib
+from localizer.core.resampling import RESAMPLERS, draw_counts, resampler, should_resample
 
 WEIGHTS = np.array([0.3, 0.05, 0.0, 0.15, 0.25, 0.01, 0.04, 0.2])
 
@@ -39,29 +40,20 @@ def test_low_variance_samplers_keep_the_integer_part(name):
             assert np.all(counts <= np.ceil(n * WEIGHTS))
 
 
-class FixedOffset:
-    """A generator stand-in whose uniform draws are all ``value`` (positions on exact ties)."""
-
-    def __init__(self, value: float) -> None:
-        self.value = value
-
-    def random(self, size: int | None = None):
-        return self.value if size is None else np.full(size, self.value)
-
-
-def by_definition(name: str, weights: np.ndarray, n: int, rng) -> np.ndarray:
-    """The sorted samplers as written in Probabilistic Robotics: form the positions, locate each."""
+def by_definition(name: str, weights: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """The sorted samplers as written in Probabilistic Robotics: form the positions, locate each,
+    with the uniforms the C++ sampler of that seed takes."""
+    uniforms = rangelib.sampler_uniforms(seed, 0, n)
     cumulative = np.cumsum(weights)
     cumulative /= cumulative[-1]
-    offsets = rng.random() if name == "systematic" else rng.random(n)
+    offsets = uniforms[0] if name == "systematic" else uniforms
     positions = (offsets + np.arange(n)) / n
     return np.minimum(np.searchsorted(cumulative, positions, side="right"), len(weights) - 1)
 
 
 @pytest.mark.parametrize("name", ["systematic", "stratified"])
 def test_sorted_samplers_pick_exactly_what_their_definition_picks(name):
-    """They locate the positions without forming (systematic) or searching each one; the
-    indices must still be the definition's, ties on interval ends and empty intervals included."""
+    """The indices must be the definition's, ties on interval ends and empty intervals included."""
     rng = np.random.default_rng(13)
     for trial in range(600):
         weights = rng.random(int(rng.integers(1, 300))) ** rng.uniform(0.2, 8)
@@ -70,27 +62,43 @@ def test_sorted_samplers_pick_exactly_what_their_definition_picks(name):
         if trial % 3 == 0:
             weights = np.round(weights * 8) / 8 + 1 / 8  # cumulative weights on multiples of 1 / 8
         n = int(rng.integers(1, 2000))
-        seed = int(rng.integers(1 << 30))
-        got = resampler(name)(weights, n, np.random.default_rng(seed))
-        np.testing.assert_array_equal(got, by_definition(name, weights, n, np.random.default_rng(seed)))
-    for offset in (0.0, 0.5, np.nextafter(1.0, 0.0)):  # positions on interval ends; one rounding to 1
-        for n in (4, 8, 12, 1000):
-            got = resampler(name)(np.full(4, 0.25), n, FixedOffset(offset))
-            np.testing.assert_array_equal(got, by_definition(name, np.full(4, 0.25), n, FixedOffset(offset)))
-    # An interval ending on a position as it rounds, or an ulp either side of one: where the
-    # closed form for the systematic positions is off by one until corrected.
+        seed = int(rng.integers(1 << 62))
+        got = rangelib.draw(name, weights, n, seed=seed, stream=0)
+        np.testing.assert_array_equal(got, by_definition(name, weights, n, seed))
+
+
+def test_systematic_counts_on_interval_ends():
+    """An interval ending on a systematic position as it rounds, or an ulp either side of one:
+    where the O(N) closed form of the counts is off by one until corrected."""
+    rng = np.random.default_rng(16)
     checked = 0
     for _ in range(3000):
-        n, offset = int(rng.integers(1, 5000)), float(rng.integers(0, 8)) / 8 if rng.random() < 0.5 else rng.random()
+        n, seed = int(rng.integers(1, 5000)), int(rng.integers(1 << 62))
+        offset = rangelib.sampler_uniforms(seed, 0, 1)[0]
         end = (offset + int(rng.integers(0, n))) / n
         end = [end, np.nextafter(end, 0.0), np.nextafter(end, 2.0)][int(rng.integers(0, 3))]
         weights = np.array([end, 1.0 - end])
         if not 0.0 < end < 1.0 or np.cumsum(weights)[-1] != 1.0:
             continue  # the cumulative weights would not be `end` itself
         checked += 1
-        got = resampler(name)(weights, n, FixedOffset(offset))
-        np.testing.assert_array_equal(got, by_definition(name, weights, n, FixedOffset(offset)))
+        counts = rangelib.draw_counts("systematic", weights, n, seed=seed, stream=0)
+        np.testing.assert_array_equal(counts, np.bincount(by_definition("systematic", weights, n, seed), minlength=2))
     assert checked > 1000
+
+
+def test_draws_are_keyed_by_seed_and_stream_and_do_not_depend_on_threads():
+    weights = np.random.default_rng(17).random(3000)
+    for name in RESAMPLERS:
+        one = rangelib.draw(name, weights, 50_000, seed=5, stream=2, threads=1)
+        np.testing.assert_array_equal(one, rangelib.draw(name, weights, 50_000, seed=5, stream=2, threads=2))
+        assert not np.array_equal(one, rangelib.draw(name, weights, 50_000, seed=5, stream=3, threads=1))
+        assert not np.array_equal(one, rangelib.draw(name, weights, 50_000, seed=6, stream=2, threads=1))
+
+
+def test_bad_weights_are_refused():
+    for weights in (np.zeros(4), np.array([0.5, -0.1]), np.array([np.nan, 1.0]), np.array([np.inf, 1.0]), np.zeros(0)):
+        with pytest.raises(ValueError):
+            rangelib.draw("systematic", weights, 10, seed=0, stream=0)
 
 
 @pytest.mark.parametrize("name", sorted(RESAMPLERS))
@@ -118,12 +126,6 @@ def test_any_positive_scale_of_the_weights_draws_the_same(name):
         assert draw.shape == (500,) and draw.min() >= 0 and draw.max() < 200
     counts = np.bincount(resampler(name)(weights * 1e6, 100_000, np.random.default_rng(4)), minlength=200)
     np.testing.assert_allclose(counts / 100_000, weights / weights.sum(), atol=0.003)
-
-
-def test_effective_sample_size():
-    assert effective_sample_size(np.full(50, 1 / 50)) == pytest.approx(50)
-    assert effective_sample_size(np.eye(1, 50)[0]) == pytest.approx(1)
-    assert effective_sample_size(np.r_[np.full(10, 0.1), np.zeros(40)]) == pytest.approx(10)
 
 
 def test_resample_rule():

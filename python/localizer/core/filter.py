@@ -6,7 +6,15 @@ State: particles (N, 3) and normalized weights (N,), numpy arrays owned by the f
 in log space and normalized after subtracting the maximum; resampling when the effective sample
 size drops below ``resampling.threshold * N``, :mod:`localizer.core.resampling`).
 ``update_landmarks(...)`` weighs them the same way by range-bearing landmark observations
-(:mod:`localizer.core.landmarks`) when the filter was given a landmark map. Nothing loops over
+(:mod:`localizer.core.landmarks`) when the filter was given a landmark map.
+
+The state and the step are C++ (``rangelib.FilterCore``): the particles and weights stay there
+between steps (``particles`` and ``weights`` are read-only views), the motion noise, the
+weighing, resampling with KLD-sampling's count and the kept modes, and the estimate run on the
+ray casters' thread pool with the GIL released, and the sensor kernel writes its log-likelihoods
+straight into the core's scratch. Their random numbers are keyed by (seed, stream, particle), so
+a run repeats exactly for a seed whatever the thread count. Python keeps the configuration, the
+initialization and augmented MCL's injection (numpy, from ``rng``). Nothing loops over
 particles or beams in Python.
 """
 
@@ -17,14 +25,14 @@ from typing import Any
 import numpy as np
 
 from localizer.core.config import FilterConfig
-from localizer.core.estimate import Estimate, estimate_pose
+import rangelib
+from localizer.core.estimate import Estimate, check_estimator
 from localizer.core.grid_map import Map
 from localizer.core.initialization import SpawnRegion, gaussian_cloud
 from localizer.core.landmarks import LandmarkMap, LandmarkModel
-from localizer.core.motion import sample_motion
+from localizer.core.motion import predict
 from localizer.core.recovery import RecoveryRule
-from localizer.core.resampling import draw_counts, effective_sample_size, keep_modes, kld_count, resampler, should_resample
-from localizer.core.se2 import wrap_angle
+from localizer.core.resampling import kld_count, resampler, should_resample
 from localizer.core.sensors import SENSOR_MODELS
 from localizer.errors import LocalizerError
 
@@ -50,9 +58,15 @@ class ParticleFilter:
     Attributes
     ----------
     particles : ndarray, shape (N, 3)
-        ``(x, y, theta)``, metres and radians, heading in ``[-pi, pi)``.
+        ``(x, y, theta)``, metres and radians, heading in ``[-pi, pi)``: a read-only view of the
+        core's state at the time (a later step never changes it; copy to edit). Setting it
+        copies the poses in and makes the weights uniform.
     weights : ndarray, shape (N,)
-        Normalized weights.
+        Normalized weights, a read-only view likewise; setting it normalizes a copy.
+    core : rangelib.FilterCore
+        The C++ state and step.
+    rng : numpy.random.Generator
+        The generator of the initialization and of augmented MCL's injected poses.
     ess : float
         Effective sample size after the last update (before its resampling).
     weight_resets : int
@@ -80,14 +94,14 @@ class ParticleFilter:
         cfg = self.config
         n = cfg.particles
         self.rng = np.random.default_rng(cfg.seed)
+        self.core = rangelib.FilterCore(int(cfg.seed) % 2**64)
+        self.threads = cfg.ray_casting.threads
         self.max_range = cfg.scan.range_cap(range_max) if range_max is not None else None
         self._caster = caster
         self._sensor_model: Any = None
         self.landmark_model = LandmarkModel(landmarks, cfg.landmarks) if landmarks is not None else None
-        self._resample = resampler(cfg.resampler)
-        self.particles = np.zeros((n, 3))
-        self.weights = np.full(n, 1.0 / n)
-        self.ess = float(n)
+        resampler(cfg.resampler)  # raises for an unknown one
+        self.core.set_particles(np.zeros((n, 3)))
         self.weight_resets = 0
         self.resamples = 0
         self.injected = 0
@@ -115,13 +129,33 @@ class ParticleFilter:
     @property
     def n(self) -> int:
         """Number of particles (KLD-sampling changes it at each resampling)."""
-        return len(self.particles)
+        return len(self.core)
+
+    @property
+    def particles(self) -> np.ndarray:
+        """Particles (N, 3), a read-only view of the core's state (see the class)."""
+        return self.core.particles
+
+    @particles.setter
+    def particles(self, poses: np.ndarray) -> None:
+        self.core.set_particles(poses)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Normalized weights (N,), a read-only view of the core's state."""
+        return self.core.weights
+
+    @weights.setter
+    def weights(self, weights: np.ndarray) -> None:
+        self.core.set_weights(weights)
+
+    @property
+    def ess(self) -> float:
+        """Effective sample size ``1 / sum(w^2)`` after the last update (before its resampling)."""
+        return self.core.ess
 
     def _set(self, particles: np.ndarray) -> None:
-        particles[:, 2] = wrap_angle(particles[:, 2])
-        self.particles = particles
-        self.weights = np.full(self.n, 1.0 / self.n)
-        self.ess = float(self.n)
+        self.core.set_particles(particles)
 
     @property
     def spawn_region(self) -> SpawnRegion:
@@ -148,7 +182,7 @@ class ParticleFilter:
 
     def predict(self, delta: np.ndarray) -> None:
         """Move the particles by the odometry increment ``delta`` (3,), ``relative(odom_prev, odom_now)``."""
-        self.particles = sample_motion(self.particles, delta, self.config.motion, self.rng)
+        predict(self.core, delta, self.config.motion, self.threads)
 
     def update(self, ranges: np.ndarray, angles: np.ndarray, *, laser_pose: np.ndarray, range_min: float = 0.0) -> None:
         """Weigh the particles by a scan, then resample if the ESS is low.
@@ -166,10 +200,11 @@ class ParticleFilter:
         """
         model = self.sensor_model  # raises without a range_max
         observed, beam_angles = self.config.scan.select(ranges, angles, range_min, self.max_range)
-        log_w = model.log_weights(self.particles, observed, beam_angles, laser_pose)
+        out = self.core.log_likelihoods()  # the kernel writes into the core's scratch
+        log_w = model.log_weights(self.core.particles, observed, beam_angles, laser_pose, out=out)
         # The beams the weights are products over: a model that skips beams says how many it kept.
         beams = getattr(self.sensor_model, "beams_weighed", None)
-        self._weigh(log_w, int(np.isfinite(observed).sum()) if beams is None else beams, self.sensor_model.squash)
+        self._weigh(log_w, out, int(np.isfinite(observed).sum()) if beams is None else beams, self.sensor_model.squash)
 
     def update_landmarks(
         self, ranges: np.ndarray, bearings: np.ndarray, ids: np.ndarray, *, sensor_pose: np.ndarray = np.zeros(3)
@@ -194,27 +229,22 @@ class ParticleFilter:
         """
         if self.landmark_model is None:
             raise LocalizerError("landmark observations need a landmark map (ParticleFilter(landmarks=...), --landmarks FILE)")
-        log_w = self.landmark_model.log_weights(self.particles, ranges, bearings, ids, sensor_pose)
+        log_w = self.landmark_model.log_weights(self.core.particles, ranges, bearings, ids, sensor_pose)
         # No readings for augmented MCL: its averages are of per-beam laser likelihoods, another scale.
-        self._weigh(log_w, 0, self.landmark_model.squash)
+        self._weigh(log_w, self.core.log_likelihoods(), 0, self.landmark_model.squash)
 
-    def _weigh(self, log_w: np.ndarray, readings: int, squash: float) -> None:
+    def _weigh(self, log_w: np.ndarray, out: np.ndarray, readings: int, squash: float) -> None:
         """Multiply the weights by a measurement's likelihoods (log (N,), of ``readings`` readings
-        each raised to ``squash``), normalise, and resample if the ESS is low."""
-        with np.errstate(divide="ignore"):
-            log_w += np.log(self.weights)  # weights carry over when the last update did not resample
-        log_w[np.isnan(log_w)] = -np.inf
-        best = log_w.max()
-        if not np.isfinite(best):
+        each raised to ``squash``; in the core's scratch ``out`` or copied there), normalise in C++
+        (NaN counts as zero likelihood; no finite weight resets them to uniform), and resample if
+        the ESS is low."""
+        if log_w is not out:
+            out[:] = log_w
+        log_mean = self.core.weigh(threads=self.threads)
+        if log_mean is None:
             self.weight_resets += 1
-            self.weights = np.full(self.n, 1.0 / self.n)
-        else:
-            weights = np.exp(log_w - best)
-            total = weights.sum()
-            self.weights = weights / total
-            if self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
-                self.recovery.observe(best + np.log(total), readings, squash)
-        self.ess = effective_sample_size(self.weights)
+        elif self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
+            self.recovery.observe(log_mean, readings, squash)
         if should_resample(self.ess, self.n, self.config.resampling.threshold):
             self.resample()
 
@@ -223,48 +253,47 @@ class ParticleFilter:
         """Augmented MCL's share of random particles at the next resampling (:class:`RecoveryRule`)."""
         return self.recovery.injection_probability
 
-    def _inject(self, particles: np.ndarray) -> np.ndarray:
-        return self.recovery.inject(particles, self.random_poses, self.rng)
-
     def resample(self) -> None:
-        """Draw a new particle set with the configured resampler.
+        """Draw a new particle set with the configured resampler (in C++).
 
-        The count is KLD-sampling's when ``initial_particles_factor`` exceeds 1: :func:`kld_count`
-        of a ``max_particles`` draw with augmented MCL's share injected, so that a lost filter
-        searches with up to ``max_particles`` (Fox 2003 counts the bins of the new sample, random
-        particles included). Light clusters are then topped up (:func:`keep_modes`, the one case
-        where the new weights are not all equal), and augmented MCL replaces an
+        The count is KLD-sampling's when ``initial_particles_factor`` exceeds 1: the bins (the
+        cluster buckets) of a ``max_particles`` draw with augmented MCL's share injected, so that
+        a lost filter searches with up to ``max_particles`` (Fox 2003 counts the bins of the new
+        sample, random particles included). Light clusters are then topped up (the kept modes,
+        ``resampling.keep_modes``: the one case where the new weights are not all equal; every
+        cluster's particles share its weight, so that the cloud represents the same distribution
+        while a hypothesis the recent scans disfavour survives until later scans decide, as in
+        clustered particle filtering, Milstein et al. 2002), and augmented MCL replaces an
         ``injection_probability`` share of the drawn particles by random free-space poses.
         """
         cfg = self.config
-        res, cells = cfg.resampling, cfg.estimate.cells
+        res, (cell_xy, cell_theta) = cfg.resampling, cfg.estimate.cells
         count = self.n
         if cfg.max_particles > cfg.particles:
             if self.injection_probability > 0:
-                largest = self.particles[self._resample(self.weights, cfg.max_particles, self.rng)]
-                self._inject(largest)
-            else:  # the bins a draw fills are those of the particles it picked: each one once will do
-                picked = draw_counts(cfg.resampler, self.weights, cfg.max_particles, self.rng)
-                largest = self.particles[np.flatnonzero(picked)]
-            count = kld_count(largest, (cells[0], cells[0], cells[1]), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
-        indices = self._resample(self.weights, count, self.rng)
-        weights = None
-        if res.keep_modes > 0:
-            indices, weights = keep_modes(
-                self.particles, self.weights, indices, cells, res, cfg.particles, self._resample, self.rng
-            )
-        count = len(indices)
-        particles = self.particles[indices]
-        replaced = self._inject(particles)
-        if replaced.size and weights is not None:  # a random particle weighs as much as an average one
-            weights[replaced] = 1.0 / count
-            weights /= weights.sum()
-        self.injected += replaced.size
-        self.particles = particles
-        self.weights = np.full(count, 1.0 / count) if weights is None else weights
+                largest = self.particles[self.core.draw(cfg.resampler, cfg.max_particles, threads=self.threads)]
+                self.recovery.inject(largest, self.random_poses, self.rng)
+                count = kld_count(largest, (cell_xy, cell_theta), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
+            else:  # the bins a draw fills are those of the particles it picked, counted in C++
+                count = self.core.kld_count(
+                    cfg.resampler, cfg.max_particles, cell_xy=cell_xy, cell_theta=cell_theta, epsilon=res.kld_epsilon,
+                    z=res.kld_z, low=cfg.particles, high=cfg.max_particles, threads=self.threads,
+                )
+        self.core.resample(
+            cfg.resampler, count, keep_modes=res.keep_modes, mode_particles=res.mode_particles, wanted=cfg.particles,
+            log_floor=res.mode_log_floor, cell_xy=cell_xy, cell_theta=cell_theta, threads=self.threads,
+        )
+        if self.injection_probability > 0:
+            particles = np.array(self.particles)
+            replaced = self.recovery.inject(particles, self.random_poses, self.rng)
+            if replaced.size:  # a random particle weighs as much as an average one
+                self.core.replace(replaced, particles[replaced])
+            self.injected += replaced.size
         self.resamples += 1
 
     def estimate(self) -> Estimate:
-        """The pose estimate (``estimate`` section) and its covariance."""
+        """The pose estimate (``estimate`` section) and its covariance, in C++."""
         est = self.config.estimate
-        return estimate_pose(self.particles, self.weights, est.estimator, est.cluster_xy, est.cluster_theta)
+        check_estimator(est.estimator)
+        return Estimate(*self.core.estimate(est.estimator == "cluster", cell_xy=est.cluster_xy,
+                                            cell_theta=est.cluster_theta, threads=self.threads))

@@ -4,7 +4,8 @@ Odometry is used as Probabilistic Robotics (Thrun, Burgard, Fox), section 5.4 us
 *increment* between two odometry poses means anything, expressed in the frame of the first
 (:func:`~localizer.core.se2.relative`), and it moves each particle by pose composition
 ``x_k = x_{k-1} (+) delta`` (:func:`~localizer.core.se2.compose`). Two noise models perturb the
-increment per particle, vectorized; each is also the parameter set of its model
+increment per particle, in C++ (``rangelib.FilterCore``: Philox random numbers keyed by seed,
+stream and particle, so the moves do not depend on the thread count); each is also the parameter set of its model
 (``motion_model`` in the configuration, :data:`MOTION_MODELS`):
 
 - :class:`GaussianNoise`: Gaussian noise on ``(dx, dy, dtheta)`` in the robot frame, with
@@ -20,11 +21,8 @@ from typing import Union
 
 import numpy as np
 
+import rangelib
 from localizer.core.params import Params, nonnegative, param
-from localizer.core.se2 import compose, wrap_angle
-
-# Below this translation (metres) the direction of travel is undefined; treat it as a turn in place.
-_MIN_TRANSLATION = 1e-6
 
 
 @dataclass(frozen=True)
@@ -62,13 +60,14 @@ class GaussianNoise(Params):
     def problems(self) -> list[str]:
         return nonnegative(self, "sigma_x", "sigma_y", "sigma_theta", "k_trans", "k_rot")
 
+    def predict(self, core: rangelib.FilterCore, delta: np.ndarray, threads: int) -> None:
+        """Move the particles of ``core`` by noisy copies of ``delta`` (3,), in C++."""
+        core.predict_gaussian(tuple(delta), sigma_x=self.sigma_x, sigma_y=self.sigma_y, sigma_theta=self.sigma_theta,
+                              k_trans=self.k_trans, k_rot=self.k_rot, threads=threads)
+
     def sample(self, delta: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-        """``n`` noisy copies of ``delta`` (3,) -> (n, 3)."""
-        t = float(np.hypot(delta[0], delta[1]))
-        scale = np.array(
-            [self.sigma_x + self.k_trans * t, self.sigma_y + self.k_trans * t, self.sigma_theta + self.k_rot * abs(delta[2])]
-        )
-        return delta + rng.standard_normal((n, 3)) * scale
+        """``n`` noisy copies of ``delta`` (3,) -> (n, 3), headings wrapped (:func:`sample_increments`)."""
+        return sample_increments(self, delta, n, rng)
 
 
 @dataclass(frozen=True)
@@ -107,23 +106,14 @@ class OdometryNoise(Params):
         """The same model from alphas tuned with translations in centimetres."""
         return cls(alpha1, alpha2 * 1e4, alpha3, alpha4 * 1e-4)
 
+    def predict(self, core: rangelib.FilterCore, delta: np.ndarray, threads: int) -> None:
+        """Move the particles of ``core`` by noisy copies of ``delta`` (3,), in C++."""
+        core.predict_odometry(tuple(delta), alpha1=self.alpha1, alpha2=self.alpha2, alpha3=self.alpha3,
+                              alpha4=self.alpha4, threads=threads)
+
     def sample(self, delta: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-        """``n`` noisy copies of ``delta`` (3,) -> (n, 3), increments in the robot frame."""
-        trans = float(np.hypot(delta[0], delta[1]))
-        rot1 = float(np.arctan2(delta[1], delta[0])) if trans > _MIN_TRANSLATION else 0.0
-        if abs(rot1) > np.pi / 2:  # moving backwards
-            rot1 = float(wrap_angle(rot1 + np.pi))
-            trans = -trans
-        rot2 = float(wrap_angle(delta[2] - rot1))
-        std = np.sqrt(
-            [
-                self.alpha1 * rot1**2 + self.alpha2 * trans**2,
-                self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2),
-                self.alpha1 * rot2**2 + self.alpha2 * trans**2,
-            ]
-        )
-        rot1_hat, trans_hat, rot2_hat = (np.array([rot1, trans, rot2]) + rng.standard_normal((n, 3)) * std).T
-        return np.stack([trans_hat * np.cos(rot1_hat), trans_hat * np.sin(rot1_hat), rot1_hat + rot2_hat], axis=-1)
+        """``n`` noisy copies of ``delta`` (3,) -> (n, 3), headings wrapped (:func:`sample_increments`)."""
+        return sample_increments(self, delta, n, rng)
 
 
 MotionNoise = Union[GaussianNoise, OdometryNoise]
@@ -136,13 +126,23 @@ MOTION_MODELS: dict[str, type[GaussianNoise] | type[OdometryNoise] | None] = {
 }
 
 
+def predict(core: rangelib.FilterCore, delta: np.ndarray, noise: MotionNoise | None, threads: int) -> None:
+    """Move every particle of ``core`` by a noisy copy of the odometry increment ``delta`` (3,)
+    (exactly for ``noise`` None); headings wrapped into ``[-pi, pi)``."""
+    delta = np.asarray(delta, dtype=float).reshape(3)
+    if noise is None:
+        core.predict(tuple(delta), threads=threads)
+    else:
+        noise.predict(core, delta, threads)
+
+
 def sample_motion(
     poses: np.ndarray,
     delta: np.ndarray,
     noise: MotionNoise | None,
     rng: np.random.Generator,
 ) -> np.ndarray:
-    """Move every particle by a noisy copy of the odometry increment.
+    """Move every particle by a noisy copy of the odometry increment (the filter's C++ step).
 
     Parameters
     ----------
@@ -153,14 +153,19 @@ def sample_motion(
     noise : GaussianNoise, OdometryNoise or None
         The noise model; None moves every particle exactly (deterministic).
     rng : numpy.random.Generator
+        Draws the seed of the counter-based generator.
 
     Returns
     -------
     ndarray, shape (N, 3)
         Moved particles, heading wrapped into ``[-pi, pi)``.
     """
-    delta = np.asarray(delta, dtype=float).reshape(3)
-    deltas = delta if noise is None else noise.sample(delta, len(poses), rng)
-    moved = compose(poses, deltas)
-    moved[:, 2] = wrap_angle(moved[:, 2])
-    return moved
+    core = rangelib.FilterCore(int(rng.integers(2**63)))
+    core.set_particles(np.asarray(poses, dtype=float))
+    predict(core, delta, noise, threads=1)
+    return np.array(core.particles)
+
+
+def sample_increments(noise: MotionNoise, delta: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` noisy copies of ``delta`` (3,) -> (n, 3): the moves of ``n`` particles at the origin."""
+    return sample_motion(np.zeros((n, 3)), delta, noise, rng)

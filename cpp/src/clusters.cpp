@@ -1,0 +1,150 @@
+#include "rangelib/clusters.hpp"
+
+#include "rangelib/parallel.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace rangelib {
+namespace {
+
+constexpr double kPi = 3.141592653589793;
+constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
+
+/// floor(v / size) as an integer; the extremes for values past the int64 range and NaN, so that
+/// the conversion stays defined.
+std::int64_t bucket_index(double v, double size) {
+  const double q = std::floor(v / size);
+  if (q >= 9.0e18) return std::numeric_limits<std::int64_t>::max() - 1;
+  if (q < -9.0e18) return std::numeric_limits<std::int64_t>::min() + 1;
+  if (!(q == q)) return std::numeric_limits<std::int64_t>::max();
+  return std::int64_t(q);
+}
+
+std::uint64_t mix(std::uint64_t h) {  // the SplitMix64 finaliser
+  h ^= h >> 30;
+  h *= 0xBF58476D1CE4E5B9ull;
+  h ^= h >> 27;
+  h *= 0x94D049BB133111EBull;
+  return h ^ (h >> 31);
+}
+
+}  // namespace
+
+void check_cells(const ClusterCells& cells) {
+  if (!(std::isfinite(cells.xy) && cells.xy > 0 && std::isfinite(cells.theta) && cells.theta > 0))
+    throw std::invalid_argument("cluster cells must be finite and > 0");
+}
+
+std::size_t Clusters::find(const Key& key) const {
+  std::size_t slot = mix(std::uint64_t(key.i) * 0x9E3779B97F4A7C15ull ^
+                         mix(std::uint64_t(key.j)) ^ std::uint64_t(key.k) * 0xD6E8FEB86659FD93ull) &
+                     mask_;
+  for (;; slot = (slot + 1) & mask_) {
+    if (stamps_[slot] != stamp_) return kNone;
+    if (keys_[slots_[slot]] == key) return slots_[slot];
+  }
+}
+
+std::size_t Clusters::insert(const Key& key) {
+  std::size_t slot = mix(std::uint64_t(key.i) * 0x9E3779B97F4A7C15ull ^
+                         mix(std::uint64_t(key.j)) ^ std::uint64_t(key.k) * 0xD6E8FEB86659FD93ull) &
+                     mask_;
+  for (;; slot = (slot + 1) & mask_) {
+    if (stamps_[slot] != stamp_) {
+      stamps_[slot] = stamp_;
+      slots_[slot] = std::uint32_t(keys_.size());
+      keys_.push_back(key);
+      return keys_.size() - 1;
+    }
+    if (keys_[slots_[slot]] == key) return slots_[slot];
+  }
+}
+
+std::size_t Clusters::bucket(const double* poses, std::size_t n, const ClusterCells& cells,
+                             int threads) {
+  check_cells(cells);
+  if (n >= std::numeric_limits<std::uint32_t>::max())
+    throw std::invalid_argument("too many particles to cluster");
+  theta_bins_ = std::max<std::int64_t>(1, std::int64_t(std::floor(2.0 * kPi / cells.theta)));
+  particle_keys_.resize(n);
+  bucket_of_.resize(n);
+  const double bin = 2.0 * kPi / double(theta_bins_);
+  parallel_for(n, threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t p = begin; p < end; ++p) {
+      const double* pose = poses + 3 * p;
+      const double t = pose[2] - 2.0 * kPi * std::floor((pose[2] + kPi) / (2.0 * kPi));  // [-pi, pi)
+      std::int64_t k = bucket_index(t + kPi, bin);
+      if (std::isfinite(t)) k = ((k % theta_bins_) + theta_bins_) % theta_bins_;
+      particle_keys_[p] = {bucket_index(pose[0], cells.xy), bucket_index(pose[1], cells.xy), k};
+    }
+  });
+  std::size_t capacity = 16;
+  while (capacity < 2 * n) capacity *= 2;
+  if (slots_.size() < capacity) {
+    slots_.assign(capacity, 0);
+    stamps_.assign(capacity, 0);
+    stamp_ = 0;
+  }
+  mask_ = slots_.size() - 1;
+  if (++stamp_ == 0) {  // wrapped: forget every stamp
+    std::fill(stamps_.begin(), stamps_.end(), 0);
+    stamp_ = 1;
+  }
+  keys_.clear();
+  for (std::size_t p = 0; p < n; ++p) bucket_of_[p] = std::uint32_t(insert(particle_keys_[p]));
+  return keys_.size();
+}
+
+std::uint32_t Clusters::root(std::uint32_t b) {
+  while (parent_[b] != b) b = parent_[b] = parent_[parent_[b]];  // path halving
+  return b;
+}
+
+std::size_t Clusters::label(const double* poses, std::size_t n, const ClusterCells& cells,
+                            int threads) {
+  const std::size_t m = bucket(poses, n, cells, threads);
+  parent_.resize(m);
+  for (std::size_t b = 0; b < m; ++b) parent_[b] = std::uint32_t(b);
+  for (std::size_t b = 0; b < m; ++b) {
+    const Key key = keys_[b];
+    for (int di = 0; di <= 1; ++di)  // the 13 neighbours after it in (i, j, k) order
+      for (int dj = -1; dj <= 1; ++dj)
+        for (int dk = -1; dk <= 1; ++dk) {
+          if (di == 0 && (dj < 0 || (dj == 0 && dk <= 0))) continue;
+          const std::int64_t lim = std::numeric_limits<std::int64_t>::max() - 1;
+          if (key.i >= lim || key.j >= lim || key.j <= -lim || key.k >= lim) continue;  // off the grid
+          const Key other{key.i + di, key.j + dj, ((key.k + dk) % theta_bins_ + theta_bins_) % theta_bins_};
+          const std::size_t o = find(other);
+          if (o == kNone) continue;
+          const std::uint32_t a = root(std::uint32_t(b)), c = root(std::uint32_t(o));
+          if (a != c) parent_[std::max(a, c)] = std::min(a, c);
+        }
+  }
+  cluster_of_root_.assign(m, std::numeric_limits<std::uint32_t>::max());
+  std::uint32_t clusters = 0;
+  for (std::size_t b = 0; b < m; ++b) {
+    const std::uint32_t r = root(std::uint32_t(b));
+    if (cluster_of_root_[r] == std::numeric_limits<std::uint32_t>::max()) cluster_of_root_[r] = clusters++;
+    parent_[b] = r;
+  }
+  labels_.resize(n);
+  for (std::size_t p = 0; p < n; ++p) labels_[p] = cluster_of_root_[parent_[bucket_of_[p]]];
+  return clusters;
+}
+
+std::size_t kld_particles(std::size_t bins, double epsilon, double z, std::size_t low,
+                          std::size_t high) {
+  if (!(epsilon > 0 && z > 0)) throw std::invalid_argument("kld epsilon and z must be > 0");
+  if (low > high) throw std::invalid_argument("kld low must be <= high");
+  if (bins <= 1) return low;
+  const double k = double(bins - 1);
+  const double a = 2.0 / (9.0 * k);
+  const double wanted = std::ceil(k / (2.0 * epsilon) * std::pow(1.0 - a + std::sqrt(a) * z, 3));
+  if (!(wanted < double(high))) return high;
+  return std::max(low, std::size_t(wanted));
+}
+
+}  // namespace rangelib
