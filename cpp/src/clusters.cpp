@@ -94,7 +94,9 @@ std::size_t Clusters::bucket(const double* poses, std::size_t n, const ClusterCe
     stamp_ = 1;
   }
   keys_.clear();
-  for (std::size_t p = 0; p < n; ++p) bucket_of_[p] = std::uint32_t(insert(particle_keys_[p]));
+  for (std::size_t p = 0; p < n; ++p)  // resampled copies sit together: often the last one's bucket
+    bucket_of_[p] = p && particle_keys_[p] == particle_keys_[p - 1] ? bucket_of_[p - 1]
+                                                                    : std::uint32_t(insert(particle_keys_[p]));
   return keys_.size();
 }
 

@@ -130,13 +130,7 @@ void FilterCore::move(const Pose2& delta, const Noise& noise, int threads) {
         for (std::size_t i = 0; i < m; ++i) d[3 * i] = delta.x, d[3 * i + 1] = delta.y, d[3 * i + 2] = delta.theta;
         sincos_many(t, m, c, s);
       } else {
-        for (std::size_t i = 0; i < m; ++i) {
-          const Normals4 z = box_muller_parts(seed_, stream, b + i);
-          radius[2 * i] = z.radius[0];
-          radius[2 * i + 1] = z.radius[1];
-          t[m + 2 * i] = z.angle[0];
-          t[m + 2 * i + 1] = z.angle[1];
-        }
+        box_muller_batch(seed_, stream, b, m, radius, t + m);
         sincos_many(t, 3 * m, c, s);
         for (std::size_t i = 0; i < m; ++i) {
           const double z0 = radius[2 * i] * c[m + 2 * i], z1 = radius[2 * i] * s[m + 2 * i],

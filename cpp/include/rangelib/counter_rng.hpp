@@ -4,7 +4,9 @@
 
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
 
 namespace rangelib {
 
@@ -45,18 +47,41 @@ inline std::array<double, 2> uniforms53(std::uint64_t seed, std::uint64_t stream
   return {uniform53(w[0], w[1]), uniform53(w[2], w[3])};
 }
 
-/// Four standard normals of block (seed, stream, index), by Box and Muller (each pair of words
-/// gives a radius and an angle; no rejection, so a draw is one block whatever the values).
-/// `sincos` is the caller's cos and sin of the two angles.
-struct Normals4 {
-  double radius[2];
-  double angle[2];  // radians in (0, 2 pi)
-};
-inline Normals4 box_muller_parts(std::uint64_t seed, std::uint64_t stream, std::uint64_t index) {
+/// log(u) for u in (0, 1], in a loop the compiler vectorizes (only + - * / and bit
+/// operations): u = m 2^e with m in [sqrt(1/2), sqrt(2)), log m = 2 atanh(s), s = (m - 1) / (m + 1)
+/// (|s| < 0.172), its series to s^19 (the next term is below 1e-16 relative).
+inline double log_unit(double u) {
+  std::uint64_t bits;
+  std::memcpy(&bits, &u, sizeof bits);
+  std::int64_t e = std::int64_t(bits >> 52) - 1023;
+  bits = (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull;  // m in [1, 2)
+  double m;
+  std::memcpy(&m, &bits, sizeof m);
+  const bool high = m > 1.4142135623730951;
+  m = high ? 0.5 * m : m;
+  e += high;
+  const double s = (m - 1.0) / (m + 1.0), s2 = s * s;
+  const double series =
+      1.0 + s2 * (1.0 / 3 + s2 * (1.0 / 5 + s2 * (1.0 / 7 + s2 * (1.0 / 9 + s2 * (1.0 / 11 + s2 * (1.0 / 13 +
+      s2 * (1.0 / 15 + s2 * (1.0 / 17 + s2 * (1.0 / 19)))))))));
+  return double(e) * 0.6931471805599453 + 2.0 * s * series;
+}
+
+/// Box-Muller radii sqrt(-2 log u) and angles 2 pi u' of m blocks (seed, stream, first + i):
+/// two of each per block, i.e. four standard normals r cos(a), r sin(a) once the caller takes
+/// the sine and cosine. No rejection, so a draw is one block whatever the values; written as
+/// plain loops over the blocks so that the compiler vectorizes them.
+inline void box_muller_batch(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
+                             std::size_t m, double* radius, double* angle) {
   constexpr double kTwoPi = 6.283185307179586;
-  const auto w = philox4x32(seed, stream, index);
-  return {{std::sqrt(-2.0 * std::log(uniform32(w[0]))), std::sqrt(-2.0 * std::log(uniform32(w[2])))},
-          {kTwoPi * uniform32(w[1]), kTwoPi * uniform32(w[3])}};
+  for (std::size_t i = 0; i < m; ++i) {
+    const auto w = philox4x32(seed, stream, first + i);
+    radius[2 * i] = uniform32(w[0]);
+    radius[2 * i + 1] = uniform32(w[2]);
+    angle[2 * i] = kTwoPi * uniform32(w[1]);
+    angle[2 * i + 1] = kTwoPi * uniform32(w[3]);
+  }
+  for (std::size_t i = 0; i < 2 * m; ++i) radius[i] = std::sqrt(-2.0 * log_unit(radius[i]));
 }
 
 }  // namespace rangelib
