@@ -47,6 +47,8 @@ set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -f
 # No FMA contraction: its vector and scalar paths must give the same bits in every build (the
 # FMAs it needs it asks for).
 set_source_files_properties(cpp/src/likelihood_field.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# Its Box-Muller square roots vectorize only without errno (their arguments are never negative).
+set_source_files_properties(cpp/src/filter_core.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 # Its cells and values match the numpy reference only without fused multiply-adds.
 set_source_files_properties(cpp/src/mapping.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(rangelib PUBLIC cpp/include)

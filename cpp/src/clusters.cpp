@@ -23,12 +23,14 @@ std::int64_t bucket_index(double v, double size) {
   return std::int64_t(q);
 }
 
-std::uint64_t mix(std::uint64_t h) {  // the SplitMix64 finaliser
-  h ^= h >> 30;
+template <class Key>
+std::uint64_t hash(const Key& key) {  // odd multipliers, then one round of a 64-bit finaliser
+  std::uint64_t h = std::uint64_t(key.i) * 0x9E3779B97F4A7C15ull ^
+                    std::uint64_t(key.j) * 0xC2B2AE3D27D4EB4Full ^
+                    std::uint64_t(key.k) * 0x165667B19E3779F9ull;
+  h ^= h >> 29;
   h *= 0xBF58476D1CE4E5B9ull;
-  h ^= h >> 27;
-  h *= 0x94D049BB133111EBull;
-  return h ^ (h >> 31);
+  return h ^ (h >> 32);
 }
 
 }  // namespace
@@ -39,9 +41,7 @@ void check_cells(const ClusterCells& cells) {
 }
 
 std::size_t Clusters::find(const Key& key) const {
-  std::size_t slot = mix(std::uint64_t(key.i) * 0x9E3779B97F4A7C15ull ^
-                         mix(std::uint64_t(key.j)) ^ std::uint64_t(key.k) * 0xD6E8FEB86659FD93ull) &
-                     mask_;
+  std::size_t slot = hash(key) & mask_;
   for (;; slot = (slot + 1) & mask_) {
     if (stamps_[slot] != stamp_) return kNone;
     if (keys_[slots_[slot]] == key) return slots_[slot];
@@ -49,9 +49,7 @@ std::size_t Clusters::find(const Key& key) const {
 }
 
 std::size_t Clusters::insert(const Key& key) {
-  std::size_t slot = mix(std::uint64_t(key.i) * 0x9E3779B97F4A7C15ull ^
-                         mix(std::uint64_t(key.j)) ^ std::uint64_t(key.k) * 0xD6E8FEB86659FD93ull) &
-                     mask_;
+  std::size_t slot = hash(key) & mask_;
   for (;; slot = (slot + 1) & mask_) {
     if (stamps_[slot] != stamp_) {
       stamps_[slot] = stamp_;

@@ -63,6 +63,7 @@ void FilterCore::set_uniform_weights() {
   std::fill(w, w + n_, 1.0 / double(n_));
   std::swap(weights_, spare_weights_);
   ess_ = double(n_);
+  uniform_ = true;
 }
 
 void FilterCore::set_particles(const double* poses, std::size_t n) {
@@ -99,6 +100,7 @@ void FilterCore::set_weights(const double* w, std::size_t n) {
   }
   std::swap(weights_, spare_weights_);
   ess_ = 1.0 / squares;
+  uniform_ = false;
 }
 
 double* FilterCore::log_likelihoods() {
@@ -184,11 +186,13 @@ bool FilterCore::weigh(double* log_mean, int threads) {
   const double* w = weights_->data();
   const std::size_t nb = blocks(n_);
   block_sums_.resize(nb);
+  const double log_uniform = -std::log(double(n_));
   parallel_for(nb, threads, [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
       double best = -std::numeric_limits<double>::infinity();
       for (std::size_t i = b * kBlock; i < std::min(n_, (b + 1) * kBlock); ++i) {
-        double v = lw[i] + std::log(w[i]);  // weights carry over when the last update kept them
+        // The weights carry over when the last update kept them.
+        double v = lw[i] + (uniform_ ? log_uniform : std::log(w[i]));
         if (v != v) v = -std::numeric_limits<double>::infinity();
         lw[i] = v;
         best = std::max(best, v);
@@ -226,6 +230,7 @@ bool FilterCore::weigh(double* log_mean, int threads) {
   for (const double s : block_sums_) squares += s;
   std::swap(weights_, spare_weights_);
   ess_ = 1.0 / squares;
+  uniform_ = false;
   *log_mean = best + std::log(total);
   return true;
 }

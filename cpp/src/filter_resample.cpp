@@ -116,6 +116,7 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
   }
   std::swap(particles_, spare_particles_);
   std::swap(weights_, spare_weights_);
+  uniform_ = !weighted;
   n_ = total;
   ++version_;
   return weighted;
@@ -134,11 +135,12 @@ void FilterCore::replace(const std::int64_t* indices, std::size_t m, const doubl
     q[0] = poses[3 * k], q[1] = poses[3 * k + 1], q[2] = wrap_angle(poses[3 * k + 2]);
     w[indices[k]] = 1.0 / double(n_);  // a random particle weighs as much as an average one
   }
-  double sum = 0.0, squares = 0.0;
+  double sum = 0.0;
   for (std::size_t i = 0; i < n_; ++i) sum += w[i];
-  for (std::size_t i = 0; i < n_; ++i) squares += (w[i] /= sum) * w[i];
+  for (std::size_t i = 0; i < n_; ++i) w[i] /= sum;
   std::swap(particles_, spare_particles_);
   std::swap(weights_, spare_weights_);
+  uniform_ = false;
   ++version_;
 }
 

@@ -134,6 +134,7 @@ class FilterCore {
   std::size_t labelled_clusters_ = 0;
   std::size_t n_ = 0;
   double ess_ = 0.0;
+  bool uniform_ = false;  // all weights 1 / n: weigh() need not take their logs
   Buffer particles_, weights_, spare_particles_, spare_weights_;
   std::vector<double> log_likelihoods_, block_sums_, mass_;
   std::vector<std::uint32_t> indices_, counts_, drawn_, members_, member_start_, extra_;

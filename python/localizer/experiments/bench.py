@@ -62,6 +62,9 @@ def bench_step(
         pf.initialize_global()
     else:
         pf.initialize_pose(pose)
+    # Each step starts from the cloud a resampling leaves (copies side by side), of N particles.
+    pf.update(scan, SCAN_ANGLES, laser_pose=LASER_POSE)
+    pf.core.resample(config.resampler, config.particles, threads=config.ray_casting.threads)
     start = np.array(pf.particles)
 
     def reset() -> None:  # every step from the same cloud (KLD-sampling would shrink it)
