@@ -89,9 +89,9 @@ def test_weigh_normalises_in_log_space_and_resets_when_nothing_is_finite():
     log_mean = core.weigh(threads=1)
     # Reference: prior weights times likelihoods, NaN as zero, the zero prior weight as zero.
     ref = np.array([0.1, 0.2, 0.0, 0.4, 0.0]) * np.exp(np.nan_to_num(log_l, nan=-np.inf) + 1e4)
-    np.testing.assert_allclose(core.weights, ref / ref.sum(), rtol=1e-12)
+    np.testing.assert_allclose(core.weights, ref / ref.sum(), rtol=1e-10)  # log then exp of the priors
     assert log_mean == pytest.approx(np.log(ref.sum()) - 1e4, rel=1e-12)
-    assert core.ess == pytest.approx(1.0 / np.sum((ref / ref.sum()) ** 2), rel=1e-12)
+    assert core.ess == pytest.approx(1.0 / np.sum((ref / ref.sum()) ** 2), rel=1e-10)
     core.log_likelihoods()[:] = [np.nan, -np.inf, np.nan, -np.inf, np.inf]  # +inf is no weight either
     assert core.weigh(threads=1) is None
     np.testing.assert_array_equal(core.weights, np.full(5, 0.2))
