@@ -64,7 +64,7 @@ Parameters
 seed : int
     Key of the generator, 0 <= seed < 2**64.)")
       .def(py::init<std::uint64_t>(), py::arg("seed"))
-      .def("__len__", &FilterCore::size)
+      .def_property_readonly("size", &FilterCore::size, "The number of particles N.")
       .def_property_readonly("seed", &FilterCore::seed)
       .def_property("streams", &FilterCore::streams, &FilterCore::set_streams,
                     "Streams drawn so far; the next draw takes this one.")

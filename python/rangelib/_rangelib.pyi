@@ -178,3 +178,100 @@ class LogOddsGrid:
         *,
         threads: int = 0,
     ) -> None: ...
+
+_Estimate = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float, int]
+
+class FilterCore:
+    def __init__(self, seed: int) -> None: ...
+    @property
+    def size(self) -> int: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def streams(self) -> int: ...
+    @streams.setter
+    def streams(self, value: int) -> None: ...
+    @property
+    def particles(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def weights(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def ess(self) -> float: ...
+    def log_likelihoods(self) -> npt.NDArray[np.float64]: ...
+    def set_particles(self, poses: npt.ArrayLike) -> None: ...
+    def set_weights(self, weights: npt.ArrayLike) -> None: ...
+    def predict(self, delta: tuple[float, float, float], *, threads: int = 0) -> None: ...
+    def predict_gaussian(
+        self,
+        delta: tuple[float, float, float],
+        *,
+        sigma_x: float,
+        sigma_y: float,
+        sigma_theta: float,
+        k_trans: float,
+        k_rot: float,
+        threads: int = 0,
+    ) -> None: ...
+    def predict_odometry(
+        self,
+        delta: tuple[float, float, float],
+        *,
+        alpha1: float,
+        alpha2: float,
+        alpha3: float,
+        alpha4: float,
+        threads: int = 0,
+    ) -> None: ...
+    def weigh(self, *, threads: int = 0) -> float | None: ...
+    def kld_count(
+        self,
+        sampler: str,
+        draw: int,
+        *,
+        cell_xy: float,
+        cell_theta: float,
+        epsilon: float,
+        z: float,
+        low: int,
+        high: int,
+        threads: int = 0,
+    ) -> int: ...
+    def draw(self, sampler: str, count: int, *, threads: int = 0) -> npt.NDArray[np.int64]: ...
+    def resample(
+        self,
+        sampler: str,
+        count: int,
+        *,
+        keep_modes: int = 0,
+        mode_particles: int = 100,
+        wanted: int = 0,
+        log_floor: float = 100.0,
+        cell_xy: float = 0.5,
+        cell_theta: float = 0.17453292519943295,
+        threads: int = 0,
+    ) -> bool: ...
+    def replace(self, indices: npt.ArrayLike, poses: npt.ArrayLike) -> None: ...
+    def estimate(
+        self, cluster: bool, *, cell_xy: float = 0.5, cell_theta: float = 0.17453292519943295, threads: int = 0
+    ) -> _Estimate: ...
+
+def philox4x32(seed: int, stream: int, index: int) -> tuple[int, int, int, int]: ...
+def sampler_uniforms(seed: int, stream: int, count: int) -> npt.NDArray[np.float64]: ...
+def draw(
+    sampler: str, weights: npt.ArrayLike, n: int, *, seed: int, stream: int, threads: int = 0
+) -> npt.NDArray[np.int64]: ...
+def draw_counts(
+    sampler: str, weights: npt.ArrayLike, n: int, *, seed: int, stream: int, threads: int = 0
+) -> npt.NDArray[np.int64]: ...
+def cluster_labels(poses: npt.ArrayLike, cell_xy: float, cell_theta: float, *, threads: int = 0) -> npt.NDArray[np.int64]: ...
+def occupied_buckets(poses: npt.ArrayLike, cell_xy: float, cell_theta: float, *, threads: int = 0) -> int: ...
+def kld_particles(bins: int, epsilon: float, z: float, low: int, high: int) -> int: ...
+def estimate_pose(
+    poses: npt.ArrayLike,
+    weights: npt.ArrayLike,
+    cluster: bool,
+    *,
+    cell_xy: float = 0.5,
+    cell_theta: float = 0.17453292519943295,
+    threads: int = 0,
+) -> _Estimate: ...

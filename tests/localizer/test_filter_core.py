@@ -52,7 +52,7 @@ def test_one_and_two_threads_give_the_same_bits():
 def test_a_seed_repeats_exactly_and_another_differs():
     a, b, c = run(2, seed=3, steps=2), run(2, seed=3, steps=2), run(2, seed=4, steps=2)
     np.testing.assert_array_equal(a.particles, b.particles)
-    assert len(a) != len(c) or not np.array_equal(a.particles, c.particles)
+    assert a.size != c.size or not np.array_equal(a.particles, c.particles)
 
 
 def test_philox_known_answers():
@@ -77,7 +77,7 @@ def test_views_are_read_only_snapshots():
     core.resample("systematic", 1500, threads=1)
     np.testing.assert_array_equal(before, kept)  # the state of its time, though the core moved on
     np.testing.assert_array_equal(weights, np.full(1000, 1e-3))
-    assert len(core) == 1500 and core.particles.shape == (1500, 3)
+    assert core.size == 1500 and core.particles.shape == (1500, 3)
 
 
 def test_weigh_normalises_in_log_space_and_resets_when_nothing_is_finite():

@@ -129,7 +129,7 @@ class ParticleFilter:
     @property
     def n(self) -> int:
         """Number of particles (KLD-sampling changes it at each resampling)."""
-        return len(self.core)
+        return self.core.size
 
     @property
     def particles(self) -> np.ndarray:
