@@ -66,8 +66,8 @@ seed : int
       .def(py::init<std::uint64_t>(), py::arg("seed"))
       .def_property_readonly("size", &FilterCore::size, "The number of particles N.")
       .def_property_readonly("seed", &FilterCore::seed)
-      .def_property("streams", &FilterCore::streams, &FilterCore::set_streams,
-                    "Streams drawn so far; the next draw takes this one.")
+      .def_property_readonly("streams", &FilterCore::streams,
+                             "Streams drawn so far; the next draw takes this one.")
       .def_property_readonly("particles", [](const FilterCore& c) {
              return view(c.particles(), {py::ssize_t(c.size()), 3});
            }, "Read-only view (N, 3): x, y metres, heading radians in [-pi, pi).")

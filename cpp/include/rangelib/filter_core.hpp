@@ -78,7 +78,6 @@ class FilterCore {
   std::uint64_t seed() const { return seed_; }
   /// The streams drawn so far (the next draw takes this one).
   std::uint64_t streams() const { return stream_; }
-  void set_streams(std::uint64_t stream) { stream_ = stream; }
 
   /// Particles (n x 3) with uniform weights; headings wrapped.
   void set_particles(const double* poses, std::size_t n);
