@@ -18,6 +18,8 @@ constexpr double kTwoPi = 6.283185307179586;
 constexpr std::size_t kBlock = 4096;
 // Particles moved per batch of sine and cosine evaluations.
 constexpr std::size_t kBatch = 128;
+// Below this many particles a loop runs on the calling thread: waking the pool costs more.
+constexpr std::size_t kSerialBelow = 8192;
 
 struct NoNoise {};
 
@@ -26,10 +28,13 @@ std::size_t blocks(std::size_t n) { return (n + kBlock - 1) / kBlock; }
 }  // namespace
 
 double wrap_angle(double theta) {
-  double m = std::fmod(theta + kPi, kTwoPi);
-  if (m < 0) m += kTwoPi;
-  return m - kPi;
+  // floor rather than fmod: it vectorizes; the rounding that could give +pi is folded back.
+  const double m = theta + kPi;
+  const double r = m - kTwoPi * std::floor(m * (1.0 / kTwoPi)) - kPi;
+  return r >= kPi ? r - kTwoPi : r < -kPi ? r + kTwoPi : r;
 }
+
+int threads_for(std::size_t n, int threads) { return n < kSerialBelow ? 1 : threads; }
 
 OdometrySplit split_odometry(const Pose2& delta, const OdometryNoise& a) {
   double trans = std::hypot(delta.x, delta.y);
@@ -123,7 +128,7 @@ void FilterCore::move(const Pose2& delta, const Noise& noise, int threads) {
   } else if constexpr (std::is_same_v<Noise, OdometryNoise>) {
     split = split_odometry(delta, noise);
   }
-  parallel_for(n_, threads, [&](std::size_t begin, std::size_t end) {
+  parallel_for(n_, threads_for(n_, threads), [&](std::size_t begin, std::size_t end) {
     double t[3 * kBatch], c[3 * kBatch], s[3 * kBatch], radius[2 * kBatch], d[3 * kBatch];
     for (std::size_t b = begin; b < end; b += kBatch) {
       const std::size_t m = std::min(kBatch, end - b);
@@ -187,7 +192,7 @@ bool FilterCore::weigh(double* log_mean, int threads) {
   const std::size_t nb = blocks(n_);
   block_sums_.resize(nb);
   const double log_uniform = -std::log(double(n_));
-  parallel_for(nb, threads, [&](std::size_t b0, std::size_t b1) {
+  parallel_for(nb, threads_for(n_, threads), [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
       double best = -std::numeric_limits<double>::infinity();
       for (std::size_t i = b * kBlock; i < std::min(n_, (b + 1) * kBlock); ++i) {
@@ -206,7 +211,7 @@ bool FilterCore::weigh(double* log_mean, int threads) {
     return false;
   }
   double* out = writable(spare_weights_, n_);
-  parallel_for(nb, threads, [&](std::size_t b0, std::size_t b1) {
+  parallel_for(nb, threads_for(n_, threads), [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
       double sum = 0.0;
       for (std::size_t i = b * kBlock; i < std::min(n_, (b + 1) * kBlock); ++i) sum += out[i] = std::exp(lw[i] - best);
@@ -216,7 +221,7 @@ bool FilterCore::weigh(double* log_mean, int threads) {
   double total = 0.0;
   for (const double s : block_sums_) total += s;
   const double inverse = 1.0 / total;
-  parallel_for(nb, threads, [&](std::size_t b0, std::size_t b1) {
+  parallel_for(nb, threads_for(n_, threads), [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
       double squares = 0.0;
       for (std::size_t i = b * kBlock; i < std::min(n_, (b + 1) * kBlock); ++i) {

@@ -14,7 +14,7 @@ namespace rangelib {
 
 std::size_t FilterCore::label(const ClusterCells& cells, int threads) {
   if (labelled_ != version_ || labelled_cells_.xy != cells.xy || labelled_cells_.theta != cells.theta) {
-    labelled_clusters_ = clusters_.label(particles_->data(), n_, cells, threads);
+    labelled_clusters_ = clusters_.label(particles_->data(), n_, cells, threads_for(n_, threads));
     labelled_ = version_;
     labelled_cells_ = cells;
   }
@@ -50,7 +50,7 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
   if (count >= std::numeric_limits<std::uint32_t>::max()) throw std::invalid_argument("too many particles");
   const double* w = weights_->data();
   indices_.resize(count);
-  draw(s, w, n_, count, seed_, next_stream(), indices_.data(), scratch_, threads);
+  draw(s, w, n_, count, seed_, next_stream(), indices_.data(), scratch_, threads_for(count, threads));
   bool weighted = false;
   std::size_t clusters = 0;
   if (kept.modes > 0) {
@@ -94,7 +94,7 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
   const std::size_t total = indices_.size();
   const double* in = particles_->data();
   double* out = writable(spare_particles_, 3 * total);
-  parallel_for(total, threads, [&](std::size_t begin, std::size_t end) {
+  parallel_for(total, threads_for(total, threads), [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
       const double* p = in + 3 * std::size_t(indices_[k]);
       out[3 * k] = p[0], out[3 * k + 1] = p[1], out[3 * k + 2] = p[2];

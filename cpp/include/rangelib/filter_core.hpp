@@ -63,8 +63,11 @@ PoseEstimate estimate_pose(const double* poses, const double* w, std::size_t n, 
 PoseEstimate estimate_of_labels(const double* poses, const double* w, std::size_t n,
                                 const std::uint32_t* labels, std::size_t clusters);
 
-/// An angle wrapped into [-pi, pi), as numpy's (theta + pi) % (2 pi) - pi.
+/// An angle wrapped into [-pi, pi).
 double wrap_angle(double theta);
+
+/// `threads` for a loop over n particles, or 1 when n is too few to be worth waking the pool.
+int threads_for(std::size_t n, int threads);
 
 class FilterCore {
  public:

@@ -101,6 +101,13 @@ class ParticleFilter:
         self._sensor_model: Any = None
         self.landmark_model = LandmarkModel(landmarks, cfg.landmarks) if landmarks is not None else None
         resampler(cfg.resampler)  # raises for an unknown one
+        res, (cell_xy, cell_theta) = cfg.resampling, cfg.estimate.cells
+        # The resampling's arguments, looked up once (the step is short enough for lookups to show).
+        self._kld = {"cell_xy": cell_xy, "cell_theta": cell_theta, "epsilon": res.kld_epsilon, "z": res.kld_z,
+                     "low": cfg.particles, "high": cfg.max_particles, "threads": self.threads}
+        self._kept = {"keep_modes": res.keep_modes, "mode_particles": res.mode_particles, "wanted": cfg.particles,
+                      "log_floor": res.mode_log_floor, "cell_xy": cell_xy, "cell_theta": cell_theta, "threads": self.threads}
+        self._threshold = res.threshold
         self.core.set_particles(np.zeros((n, 3)))
         self.weight_resets = 0
         self.resamples = 0
@@ -245,7 +252,7 @@ class ParticleFilter:
             self.weight_resets += 1
         elif self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
             self.recovery.observe(log_mean, readings, squash)
-        if should_resample(self.ess, self.n, self.config.resampling.threshold):
+        if should_resample(self.core.ess, self.core.size, self._threshold):
             self.resample()
 
     @property
@@ -266,23 +273,16 @@ class ParticleFilter:
         clustered particle filtering, Milstein et al. 2002), and augmented MCL replaces an
         ``injection_probability`` share of the drawn particles by random free-space poses.
         """
-        cfg = self.config
-        res, (cell_xy, cell_theta) = cfg.resampling, cfg.estimate.cells
+        cfg, kld = self.config, self._kld
         count = self.n
-        if cfg.max_particles > cfg.particles:
+        if kld["high"] > kld["low"]:
             if self.injection_probability > 0:
-                largest = self.particles[self.core.draw(cfg.resampler, cfg.max_particles, threads=self.threads)]
+                largest = self.particles[self.core.draw(cfg.resampler, kld["high"], threads=self.threads)]
                 self.recovery.inject(largest, self.random_poses, self.rng)
-                count = kld_count(largest, (cell_xy, cell_theta), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
+                count = kld_count(largest, (kld["cell_xy"], kld["cell_theta"]), kld["epsilon"], kld["z"], kld["low"], kld["high"])
             else:  # the bins a draw fills are those of the particles it picked, counted in C++
-                count = self.core.kld_count(
-                    cfg.resampler, cfg.max_particles, cell_xy=cell_xy, cell_theta=cell_theta, epsilon=res.kld_epsilon,
-                    z=res.kld_z, low=cfg.particles, high=cfg.max_particles, threads=self.threads,
-                )
-        self.core.resample(
-            cfg.resampler, count, keep_modes=res.keep_modes, mode_particles=res.mode_particles, wanted=cfg.particles,
-            log_floor=res.mode_log_floor, cell_xy=cell_xy, cell_theta=cell_theta, threads=self.threads,
-        )
+                count = self.core.kld_count(cfg.resampler, kld["high"], **kld)
+        self.core.resample(cfg.resampler, count, **self._kept)
         if self.injection_probability > 0:
             particles = np.array(self.particles)
             replaced = self.recovery.inject(particles, self.random_poses, self.rng)
