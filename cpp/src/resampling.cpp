@@ -55,16 +55,18 @@ void multinomial(const std::vector<double>& c, std::size_t n, std::uint64_t seed
 /// below[j] = how many systematic positions (u + i) / n lie below c[j], in O(m): the estimate
 /// ceil(c n - u), corrected against the positions as they round.
 void systematic_below(const std::vector<double>& c, std::size_t n, double u,
-                      std::vector<std::uint64_t>& below) {
+                      std::vector<std::uint64_t>& below, int threads) {
   const auto position = [&](std::uint64_t i) { return (u + double(i)) / double(n); };
   below.resize(c.size());
-  for (std::size_t j = 0; j < c.size(); ++j) {
-    const double estimate = std::ceil(c[j] * double(n) - u);
-    std::uint64_t b = estimate <= 0 ? 0 : estimate >= double(n) ? n : std::uint64_t(estimate);
-    while (b > 0 && position(b - 1) >= c[j]) --b;
-    while (b < n && position(b) < c[j]) ++b;
-    below[j] = b;
-  }
+  parallel_for(c.size(), c.size() < 8192 ? 1 : threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t j = begin; j < end; ++j) {
+      const double estimate = std::ceil(c[j] * double(n) - u);
+      std::uint64_t b = estimate <= 0 ? 0 : estimate >= double(n) ? n : std::uint64_t(estimate);
+      while (b > 0 && position(b - 1) >= c[j]) --b;
+      while (b < n && position(b) < c[j]) ++b;
+      below[j] = b;
+    }
+  });
 }
 
 /// Counts per particle from below (positions past the last interval, by rounding, go to it).
@@ -133,7 +135,7 @@ void draw_counts(Sampler s, const double* w, std::size_t m, std::size_t n, std::
                  std::uint64_t stream, std::uint32_t* counts, DrawScratch& scratch, int threads) {
   if (s == Sampler::systematic) {
     cumulate(w, m, scratch.cumulative);
-    systematic_below(scratch.cumulative, n, sampler_uniform(seed, stream, 0), scratch.below);
+    systematic_below(scratch.cumulative, n, sampler_uniform(seed, stream, 0), scratch.below, threads);
     counts_from_below(scratch.below, n, counts);
     return;
   }
