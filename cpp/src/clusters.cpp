@@ -40,7 +40,7 @@ void check_cells(const ClusterCells& cells) {
     throw std::invalid_argument("cluster cells must be finite and > 0");
 }
 
-std::size_t Clusters::find(const Key& key) const {
+inline std::size_t Clusters::find(const Key& key) const {
   std::size_t slot = hash(key) & mask_;
   for (;; slot = (slot + 1) & mask_) {
     if (stamps_[slot] != stamp_) return kNone;
@@ -48,7 +48,7 @@ std::size_t Clusters::find(const Key& key) const {
   }
 }
 
-std::size_t Clusters::insert(const Key& key) {
+inline std::size_t Clusters::insert(const Key& key) {
   std::size_t slot = hash(key) & mask_;
   for (;; slot = (slot + 1) & mask_) {
     if (stamps_[slot] != stamp_) {
@@ -98,7 +98,7 @@ std::size_t Clusters::bucket(const double* poses, std::size_t n, const ClusterCe
   return keys_.size();
 }
 
-std::uint32_t Clusters::root(std::uint32_t b) {
+inline std::uint32_t Clusters::root(std::uint32_t b) {
   while (parent_[b] != b) b = parent_[b] = parent_[parent_[b]];  // path halving
   return b;
 }

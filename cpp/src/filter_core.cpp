@@ -13,7 +13,6 @@ namespace rangelib {
 namespace {
 
 constexpr double kPi = 3.141592653589793;
-constexpr double kTwoPi = 6.283185307179586;
 // Reductions go over fixed blocks, summed in block order: the same bits on any thread count.
 constexpr std::size_t kBlock = 4096;
 // Particles moved per batch of sine and cosine evaluations.
@@ -26,13 +25,6 @@ struct NoNoise {};
 std::size_t blocks(std::size_t n) { return (n + kBlock - 1) / kBlock; }
 
 }  // namespace
-
-double wrap_angle(double theta) {
-  // floor rather than fmod: it vectorizes; the rounding that could give +pi is folded back.
-  const double m = theta + kPi;
-  const double r = m - kTwoPi * std::floor(m * (1.0 / kTwoPi)) - kPi;
-  return r >= kPi ? r - kTwoPi : r < -kPi ? r + kTwoPi : r;
-}
 
 int threads_for(std::size_t n, int threads) { return n < kSerialBelow ? 1 : threads; }
 

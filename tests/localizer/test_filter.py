@@ -165,6 +165,34 @@ def test_global_localization_in_rooms(rooms):
     assert estimate.weight > 0.9
 
 
+@pytest.mark.parametrize("motion", ["odometry", "gaussian"])
+def test_a_run_repeats_bit_for_bit_on_any_thread_count(rooms, motion):
+    """The whole filter (kernel, noise, KLD, kept modes, estimate) gives the same bits on 1 and 2
+    threads, and again for the same seed; another seed gives another run."""
+    truth = rangelib.Bresenham(rooms.grid, 8.0)
+    angles = np.linspace(-np.pi, np.pi, 90, endpoint=False)
+
+    def run(threads: int, seed: int = 3) -> ParticleFilter:
+        pf = make_filter(rooms, 8.0, particles=5000, initial_particles_factor=4.0, beams=30, threads=threads, seed=seed, resample_threshold=1.0,
+                         motion_model=motion)  # a 20,000-particle start: loops split between threads
+        pf.initialize_global()
+        pose = np.array([3.0, 1.0, 0.5])
+        for _ in range(4):
+            pose = compose(pose, [0.05, 0.0, 0.05])
+            pf.predict([0.05, 0.0, 0.05])
+            pf.update(truth.calc_range_repeat_angles(pose[None], angles)[0], angles, laser_pose=CENTRE)
+        return pf
+
+    one, two, again = run(1), run(2), run(1)
+    for other in (two, again):
+        np.testing.assert_array_equal(one.particles, other.particles)
+        np.testing.assert_array_equal(one.weights, other.weights)
+        np.testing.assert_array_equal(one.estimate().pose, other.estimate().pose)
+    assert one.resamples == 4
+    other = run(1, seed=4)
+    assert one.n != other.n or not np.array_equal(one.particles, other.particles)
+
+
 def straight_and_turn(step: float = 0.1, radius: float = 1.5) -> np.ndarray:
     """Robot-frame increments: 11.5 m straight, a quarter turn to the right, 4 m straight."""
     a = step / radius

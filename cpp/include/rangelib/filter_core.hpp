@@ -10,6 +10,7 @@
 #include "rangelib/resampling.hpp"
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -63,8 +64,14 @@ PoseEstimate estimate_pose(const double* poses, const double* w, std::size_t n, 
 PoseEstimate estimate_of_labels(const double* poses, const double* w, std::size_t n,
                                 const std::uint32_t* labels, std::size_t clusters);
 
-/// An angle wrapped into [-pi, pi).
-double wrap_angle(double theta);
+/// An angle wrapped into [-pi, pi) (by floor rather than fmod, which does not vectorize; the
+/// rounding that could give +pi is folded back).
+inline double wrap_angle(double theta) {
+  constexpr double kPi = 3.141592653589793, kTwoPi = 6.283185307179586;
+  const double m = theta + kPi;
+  const double r = m - kTwoPi * std::floor(m * (1.0 / kTwoPi)) - kPi;
+  return r >= kPi ? r - kTwoPi : r < -kPi ? r + kTwoPi : r;
+}
 
 /// `threads` for a loop over n particles, or 1 when n is too few to be worth waking the pool.
 int threads_for(std::size_t n, int threads);
