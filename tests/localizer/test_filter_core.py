@@ -208,3 +208,20 @@ def test_bad_input_is_refused():
         core.resample("systematic", 3, cell_xy=0.0)
     with pytest.raises(ValueError):
         core.predict((0.0, 0.0, 0.0), threads=-1)
+
+
+def test_a_warm_step_allocates_no_particle_buffers():
+    """Once warm, the particles and the weights each alternate between two buffers (predict and
+    resample, weigh and resample: each step ends in the buffer it began in); a view held past a
+    step would make the core take a fresh one instead."""
+    core = rangelib.FilterCore(2)
+    core.set_particles(cloud(20_000))
+    seen: set[int] = set()
+    for step in range(12):
+        core.predict_odometry((0.1, 0.0, 0.05), alpha1=0.05, alpha2=0.05, alpha3=0.05, alpha4=0.01, threads=2)
+        core.log_likelihoods()[:] = -np.abs(core.particles[:, 0])
+        core.weigh(threads=2)
+        core.resample("systematic", 20_000, keep_modes=16, wanted=20_000, threads=2)
+        if step >= 2:
+            seen |= {core.particles.__array_interface__["data"][0], core.weights.__array_interface__["data"][0]}
+    assert len(seen) == 2
