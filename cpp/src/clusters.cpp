@@ -74,8 +74,8 @@ std::size_t Clusters::bucket(const double* poses, std::size_t n, const ClusterCe
     for (std::size_t p = begin; p < end; ++p) {
       const double* pose = poses + 3 * p;
       const double t = pose[2] - 2.0 * kPi * std::floor((pose[2] + kPi) / (2.0 * kPi));  // [-pi, pi)
-      std::int64_t k = bucket_index(t + kPi, bin);
-      if (std::isfinite(t)) k = ((k % theta_bins_) + theta_bins_) % theta_bins_;
+      std::int64_t k = bucket_index(t + kPi, bin);  // in [0, bins] for t in [-pi, pi): no division
+      if (std::isfinite(t)) k = k >= theta_bins_ ? k - theta_bins_ : k < 0 ? k + theta_bins_ : k;
       particle_keys_[p] = {bucket_index(pose[0], cells.xy), bucket_index(pose[1], cells.xy), k};
     }
   });
@@ -116,7 +116,9 @@ std::size_t Clusters::label(const double* poses, std::size_t n, const ClusterCel
           if (di == 0 && (dj < 0 || (dj == 0 && dk <= 0))) continue;
           const std::int64_t lim = std::numeric_limits<std::int64_t>::max() - 1;
           if (key.i >= lim || key.j >= lim || key.j <= -lim || key.k >= lim) continue;  // off the grid
-          const Key other{key.i + di, key.j + dj, ((key.k + dk) % theta_bins_ + theta_bins_) % theta_bins_};
+          std::int64_t k = key.k + dk;
+          k = k >= theta_bins_ ? k - theta_bins_ : k < 0 ? k + theta_bins_ : k;
+          const Key other{key.i + di, key.j + dj, k};
           const std::size_t o = find(other);
           if (o == kNone) continue;
           const std::uint32_t a = root(std::uint32_t(b)), c = root(std::uint32_t(o));

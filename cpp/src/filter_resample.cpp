@@ -68,17 +68,20 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
     const double floor = std::log(mass_[heaviest[0]]) - kept.log_floor;
     drawn_.assign(clusters, 0);
     for (const std::uint32_t j : indices_) ++drawn_[labels[j]];
-    // The members of each cluster in index order (a counting sort).
-    member_start_.assign(clusters + 1, 0);
-    for (std::size_t i = 0; i < n_; ++i) ++member_start_[labels[i] + 1];
-    std::partial_sum(member_start_.begin(), member_start_.end(), member_start_.begin());
-    members_.resize(n_);
-    counts_.assign(member_start_.begin(), member_start_.end() - 1);
-    for (std::size_t i = 0; i < n_; ++i) members_[counts_[labels[i]]++] = std::uint32_t(i);
     const std::size_t quota = std::min(kept.mode_particles, kept.wanted / kept.modes);
+    const auto short_of_quota = [&](std::uint32_t c) { return std::log(mass_[c]) >= floor && drawn_[c] < quota; };
     extra_.clear();
+    if (std::any_of(heaviest.begin(), heaviest.end(), short_of_quota)) {
+      // The members of each cluster in index order (a counting sort), only when one is topped up.
+      member_start_.assign(clusters + 1, 0);
+      for (std::size_t i = 0; i < n_; ++i) ++member_start_[labels[i] + 1];
+      std::partial_sum(member_start_.begin(), member_start_.end(), member_start_.begin());
+      members_.resize(n_);
+      counts_.assign(member_start_.begin(), member_start_.end() - 1);
+      for (std::size_t i = 0; i < n_; ++i) members_[counts_[labels[i]]++] = std::uint32_t(i);
+    }
     for (const std::uint32_t c : heaviest) {
-      if (!(std::log(mass_[c]) >= floor) || drawn_[c] >= quota) continue;
+      if (!short_of_quota(c)) continue;
       const std::size_t missing = quota - drawn_[c], first = member_start_[c];
       const std::size_t size = member_start_[c + 1] - first;
       member_weights_.resize(size);
