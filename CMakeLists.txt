@@ -37,12 +37,18 @@ add_library(rangelib STATIC
   cpp/src/structure_file.cpp
   cpp/src/likelihood_field.cpp
   cpp/src/mapping.cpp
+  cpp/src/clusters.cpp
+  cpp/src/resampling.cpp
+  cpp/src/filter_core.cpp
+  cpp/src/filter_resample.cpp
 )
 # Its loop of std::floor vectorizes only without -ftrapping-math (see the file).
 set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 # No FMA contraction: its vector and scalar paths must give the same bits in every build (the
 # FMAs it needs it asks for).
 set_source_files_properties(cpp/src/likelihood_field.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# Its Box-Muller square roots vectorize only without errno (their arguments are never negative).
+set_source_files_properties(cpp/src/filter_core.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 # Its cells and values match the numpy reference only without fused multiply-adds.
 set_source_files_properties(cpp/src/mapping.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(rangelib PUBLIC cpp/include)
@@ -71,6 +77,7 @@ if(RANGELIB_PYTHON)
     cpp/bindings/giant_lut.cpp
     cpp/bindings/likelihood_field.cpp
     cpp/bindings/mapping.cpp
+    cpp/bindings/filter_core.cpp
   )
   target_link_libraries(_rangelib PRIVATE rangelib)
   install(TARGETS _rangelib DESTINATION rangelib)

@@ -128,11 +128,11 @@ def test_tiny_likelihoods_do_not_underflow(rooms):
 def test_all_nan_weights_reset_to_uniform(rooms):
     pf = make_filter(rooms, particles=100, resample_threshold=0.0)
     pf.initialize_pose([3.0, 1.0, 0.5])
-    pf.particles[:] = np.nan
+    pf.particles = np.full((100, 3), np.nan)
     pf.update(np.full(10, 1.0), np.linspace(-1, 1, 10), laser_pose=CENTRE)
     assert pf.weight_resets == 1
     np.testing.assert_array_equal(pf.weights, np.full(100, 1 / 100))
-    pf.particles[:50] = [3.0, 1.0, 0.5]  # some particles finite again: no reset
+    pf.particles = np.r_[np.tile([3.0, 1.0, 0.5], (50, 1)), np.full((50, 3), np.nan)]  # some finite again: no reset
     pf.update(np.full(10, 1.0), np.linspace(-1, 1, 10), laser_pose=CENTRE)
     assert pf.weight_resets == 1 and pf.weights[50:].sum() == 0
 
@@ -163,6 +163,34 @@ def test_global_localization_in_rooms(rooms):
     assert np.hypot(*(estimate.pose[:2] - pose[:2])) < 0.25
     assert abs((estimate.pose[2] - pose[2] + np.pi) % (2 * np.pi) - np.pi) < 0.1
     assert estimate.weight > 0.9
+
+
+@pytest.mark.parametrize("motion", ["odometry", "gaussian"])
+def test_a_run_repeats_bit_for_bit_on_any_thread_count(rooms, motion):
+    """The whole filter (kernel, noise, KLD, kept modes, estimate) gives the same bits on 1 and 2
+    threads, and again for the same seed; another seed gives another run."""
+    truth = rangelib.Bresenham(rooms.grid, 8.0)
+    angles = np.linspace(-np.pi, np.pi, 90, endpoint=False)
+
+    def run(threads: int, seed: int = 3) -> ParticleFilter:
+        pf = make_filter(rooms, 8.0, particles=5000, initial_particles_factor=4.0, beams=30, threads=threads, seed=seed, resample_threshold=1.0,
+                         motion_model=motion)  # a 20,000-particle start: loops split between threads
+        pf.initialize_global()
+        pose = np.array([3.0, 1.0, 0.5])
+        for _ in range(4):
+            pose = compose(pose, [0.05, 0.0, 0.05])
+            pf.predict([0.05, 0.0, 0.05])
+            pf.update(truth.calc_range_repeat_angles(pose[None], angles)[0], angles, laser_pose=CENTRE)
+        return pf
+
+    one, two, again = run(1), run(2), run(1)
+    for other in (two, again):
+        np.testing.assert_array_equal(one.particles, other.particles)
+        np.testing.assert_array_equal(one.weights, other.weights)
+        np.testing.assert_array_equal(one.estimate().pose, other.estimate().pose)
+    assert one.resamples == 4
+    other = run(1, seed=4)
+    assert one.n != other.n or not np.array_equal(one.particles, other.particles)
 
 
 def straight_and_turn(step: float = 0.1, radius: float = 1.5) -> np.ndarray:
@@ -312,7 +340,7 @@ def kld(pf: ParticleFilter, particles: np.ndarray) -> int:
     cfg = pf.config
     xy, theta = cfg.estimate.cells
     res = cfg.resampling
-    return kld_count(particles, (xy, xy, theta), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
+    return kld_count(particles, (xy, theta), res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
 
 
 def two_modes(rooms, light_log_weight: float, **changes) -> ParticleFilter:
