@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from localizer.core.estimate import Estimate, cluster_labels, weighted_covariance, weighted_mean
+from localizer.core.estimate import Estimate, cluster_labels, estimate_pose
 from localizer.core.params import Params, param
 
 @dataclass(frozen=True)
@@ -125,10 +125,8 @@ class Convergence(Params):
             if k > 0 and mass[cluster] < self.mode_weight:
                 break
             members = labels == cluster
-            pose = weighted_mean(particles[members], weights[members])
-            cov = weighted_covariance(particles[members], weights[members], pose)
-            spread = self.spread(Estimate(pose, cov))
-            modes.append(Mode(float(mass[cluster]), pose, *spread))
+            mean = estimate_pose(particles[members], weights[members], "mean")
+            modes.append(Mode(float(mass[cluster]), mean.pose, *self.spread(mean)))
         tight = [m for m in modes if m.position_std < self.position_std and m.heading_std < self.heading_std]
         if tight and tight[0] is modes[0] and modes[0].weight >= self.min_weight:
             state = "converged"
