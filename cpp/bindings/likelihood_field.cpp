@@ -17,7 +17,9 @@ const char* kClassDoc = R"(Likelihood field sensor model (Probabilistic Robotics
 
 Holds, for every cell, the exact Euclidean distance from its centre to the centre of the nearest
 occupied cell (the squared distance in cells, capped just past ``max_dist``, as uint16: 2 bytes
-per cell). ``eval_sensor_model`` weighs particles against a scan through it.
+per cell). ``eval_sensor_model`` weighs particles against a scan through a second field of 2
+bytes per cell made from it for the model's parameters (kept for the last ones): each cell's
+log-likelihood quantized to 65536 levels.
 
 Endpoints are treated as AMCL treats them: the cell holding a beam's endpoint is looked up; an
 endpoint off the map is at ``max_dist``; an endpoint in an unknown cell gets that cell's
@@ -60,6 +62,15 @@ beams' likelihoods, the book's ``likelihood_field_range_finder_model``. AMCL and
 add up ``p ** 3`` per beam, a heuristic that is not a likelihood and saturates as beams are
 added; the product is, and ``squash`` (< 1, e.g. 1 / K) tempers it for beams that are not
 independent.
+
+Each beam's log term is taken to the nearest of 65536 evenly spaced levels from its value at
+``max_dist`` to its value at distance 0, so it is off by at most
+``(log p(0) - log p(max_dist)) / 131070`` (5e-5 at sigma_hit 0.1 m, z_hit 0.9, z_rand 0.1,
+range_max 20 m), and ``squash * log L`` by ``squash`` times that per used beam; ``p`` is floored
+at 2.2e-308 (the smallest normal double). The levels are added as integers, so the result is
+the same whatever the thread count or vector path. The field of levels is made on the first
+call with a new ``sigma_hit``, ``z_hit``, ``z_rand`` or ``range_max`` (a few ms on a
+1300 x 1300 grid) and kept.
 
 Beams whose range is NaN (dropped), infinite, negative or at least ``range_max`` (AMCL skips
 max-range readings) are left out; a pose with no beam left gets log weight 0.
@@ -138,7 +149,8 @@ void bind_likelihood_field(py::module_& m) {
       .def_property_readonly("unknown_is_far", &LikelihoodField::unknown_is_far,
                              "Whether an unknown mask puts its cells at max_dist.")
       .def_property_readonly("memory_bytes", &LikelihoodField::memory_bytes,
-                             "Bytes of the stored field (2 per cell).")
+                             "Bytes of the stored fields: 2 per cell for the distances, 2 more "
+                             "once a weight was asked for (the log-likelihood levels).")
       .def("distance",
            [](const LikelihoodField& self, const py::object& points_obj) {
              const DoubleArray pts = points_array(points_obj);

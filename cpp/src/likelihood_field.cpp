@@ -26,7 +26,7 @@ constexpr double kPi = 3.14159265358979323846;
 /// The build's inner loop: the widest vector path it has (grids up to 32765 cells a side: the
 /// vector paths form cell indices from 16-bit rows and columns), else the scalar one.
 void weigh_block(const FieldLookup& f, const LaserBlock& b, std::size_t count, const double* ex,
-                 const double* ey, std::size_t k, double* acc) {
+                 const double* ey, std::size_t k, std::uint32_t* acc) {
 #if defined(__AVX2__) && defined(__FMA__)
   if (f.wb <= kMaxSimdSide && f.hb <= kMaxSimdSide) {
 #if defined(__AVX512F__)
@@ -110,16 +110,23 @@ void check_params(const BeamSkipParams& p) {
                                 num(p.error_threshold));
 }
 
-struct LikelihoodField::TableCache {
+/// The log-likelihood field of one set of parameters: log p of cell value q is
+/// lo + step * codes[q], and `field` holds codes[q] for each of the distance field's values.
+struct LikelihoodField::LogField {
+  double lo = 0.0, step = 0.0;
+  std::vector<std::uint16_t, HugePageAllocator<std::uint16_t>> field;
+};
+
+struct LikelihoodField::LogFieldCache {
   std::mutex mutex;
   double key[4] = {kNaN, kNaN, kNaN, kNaN};  // sigma_hit, z_hit, z_rand, range_max
-  std::shared_ptr<const std::vector<double>> table;
+  std::shared_ptr<const LogField> field;
 };
 
 LikelihoodField::LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, double max_dist,
                                  const std::vector<std::uint8_t>& unknown)
     : grid_(std::move(grid)), max_dist_(max_dist), unknown_is_far_(!unknown.empty()),
-      cache_(std::make_shared<TableCache>()) {
+      cache_(std::make_shared<LogFieldCache>()) {
   if (!grid_) throw std::invalid_argument("grid must not be None");
   const double res = grid_->resolution();
   if (!(max_dist > 0.0) || !std::isfinite(max_dist))
@@ -154,11 +161,18 @@ LikelihoodField::LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, doub
 
 std::size_t LikelihoodField::index_of(double x, double y) const {
   const Eigen::Vector2d p = grid_->world_to_grid({x, y});
-  return field_index(lookup(nullptr), p.x() + 1.0, p.y() + 1.0);
+  return field_index(lookup(), p.x() + 1.0, p.y() + 1.0);
 }
 
-FieldLookup LikelihoodField::lookup(const double* log_p) const {
-  return {field_.data(), log_p, grid_->width() + 2, grid_->height() + 2};
+FieldLookup LikelihoodField::lookup() const {
+  return {field_.data(), grid_->width() + 2, grid_->height() + 2};
+}
+
+std::size_t LikelihoodField::memory_bytes() const {
+  std::size_t bytes = field_.size() * sizeof(std::uint16_t);
+  std::lock_guard<std::mutex> lock(cache_->mutex);
+  if (cache_->field) bytes += cache_->field->field.size() * sizeof(std::uint16_t);
+  return bytes;
 }
 
 std::vector<double> LikelihoodField::log_likelihoods(const LikelihoodFieldParams& p) const {
@@ -170,25 +184,38 @@ std::vector<double> LikelihoodField::log_likelihoods(const LikelihoodFieldParams
   std::vector<double> table(std::size_t(cap_) + 1);
   for (std::size_t q = 0; q < table.size(); ++q) {
     const double d = q == cap_ ? max_dist_ : std::min(std::sqrt(double(q)) * res, max_dist_);
-    table[q] = std::log(norm * std::exp(-d * d * inv_two_var) + rand);
+    table[q] = std::log(std::max(norm * std::exp(-d * d * inv_two_var) + rand,
+                                 std::numeric_limits<double>::min()));
   }
   return table;
 }
 
-std::shared_ptr<const std::vector<double>> LikelihoodField::table_for(
+std::shared_ptr<const LikelihoodField::LogField> LikelihoodField::log_field_for(
     const LikelihoodFieldParams& p) const {
   const double key[4] = {p.sigma_hit, p.z_hit, p.z_rand, p.range_max};
   const auto same = [&] { return std::equal(key, key + 4, cache_->key); };
   {
     std::lock_guard<std::mutex> lock(cache_->mutex);
-    if (cache_->table && same()) return cache_->table;
+    if (cache_->field && same()) return cache_->field;
   }
-  // Built unlocked (20 us at 1600 entries): other callers need not wait for it.
-  auto table = std::make_shared<const std::vector<double>>(log_likelihoods(p));
+  // Built unlocked (a few ms on a 1300 x 1300 grid): other callers need not wait for it.
+  const std::vector<double> table = log_likelihoods(p);
+  auto made = std::make_shared<LogField>();
+  const auto [lo, hi] = std::minmax_element(table.begin(), table.end());
+  made->lo = *lo;
+  made->step = (*hi - *lo) / (kLevels - 1);
+  std::vector<std::uint16_t> codes(table.size(), 0);
+  if (made->step > 0.0)
+    for (std::size_t q = 0; q < table.size(); ++q)
+      codes[q] = std::uint16_t(std::min<double>(
+          kLevels - 1, std::max(0.0, std::nearbyint((table[q] - made->lo) / made->step))));
+  made->field.resize(field_.size());
+  for (std::size_t i = 0; i + 1 < field_.size(); ++i) made->field[i] = codes[field_[i]];
+  made->field.back() = 0;  // the padding (see field_)
   std::lock_guard<std::mutex> lock(cache_->mutex);
   std::copy(key, key + 4, cache_->key);
-  cache_->table = table;
-  return table;
+  cache_->field = made;
+  return made;
 }
 
 void LikelihoodField::distance(const double* xy, std::size_t m, double* out) const {
@@ -252,19 +279,27 @@ class LikelihoodField::PoseFrame {
 void LikelihoodField::weigh(const double* poses, std::size_t n, const std::vector<double>& ex,
                             const std::vector<double>& ey, const LikelihoodFieldParams& params,
                             double* out, int threads) const {
-  const std::shared_ptr<const std::vector<double>> table = table_for(params);
-  const FieldLookup f = lookup(table->data());
+  const std::shared_ptr<const LogField> logs = log_field_for(params);
+  const FieldLookup f{logs->field.data(), grid_->width() + 2, grid_->height() + 2};
   const PoseFrame frame(*grid_, params.laser_pose);
+  const std::size_t k = ex.size();
+  const double base = double(k) * logs->lo;
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     LaserBlock block;
-    alignas(64) double acc[LaserBlock::kSize];
+    alignas(64) std::uint32_t acc[LaserBlock::kSize];
+    std::uint64_t total[LaserBlock::kSize];
     bool valid[LaserBlock::kSize];
     for (std::size_t b0 = b; b0 < e; b0 += LaserBlock::kSize) {
       const std::size_t count = std::min(LaserBlock::kSize, e - b0);
       frame.fill(poses, b0, count, block, valid);
-      weigh_block(f, block, (count + 15) / 16 * 16, ex.data(), ey.data(), ex.size(), acc);
+      std::fill(total, total + count, std::uint64_t(0));
+      for (std::size_t j0 = 0; j0 < k; j0 += kBeamsPerPass) {
+        weigh_block(f, block, (count + 15) / 16 * 16, ex.data() + j0, ey.data() + j0,
+                    std::min(kBeamsPerPass, k - j0), acc);
+        for (std::size_t i = 0; i < count; ++i) total[i] += acc[i];
+      }
       for (std::size_t i = 0; i < count; ++i) {
-        const double ll = params.squash * acc[i];
+        const double ll = params.squash * (base + logs->step * double(total[i]));
         out[b0 + i] = !valid[i] ? kNaN : params.log ? ll : std::exp(ll);
       }
     }
@@ -300,7 +335,7 @@ void LikelihoodField::count_hits(const double* poses, std::size_t n,
                                  const Pose2& laser, std::uint16_t below, std::uint32_t* hits,
                                  int threads) const {
   const std::size_t k = ex.size();
-  const FieldLookup f = lookup(nullptr);
+  const FieldLookup f = lookup();
   const PoseFrame frame(*grid_, laser);
   std::mutex merge;
   std::fill(hits, hits + k, 0u);

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import rangelib
 from drives import drive_records, room_map, true_drive, write_drive
+from lf_levels import assert_within_levels, half_level
 from PIL import Image
 from scipy import ndimage
 
@@ -66,7 +67,9 @@ def test_weights_are_the_formula_on_the_contour_of_what_rays_stop_at():
     mount = np.array([0.2, -0.05, 0.1])
     params = LikelihoodFieldParams(sigma_hit=0.15, z_hit=0.8, z_rand=0.2, max_dist=1.0, squash=0.5)
     got = model(map, 10.0, **vars(params)).log_weights(poses, ranges, angles, mount)
-    np.testing.assert_allclose(got, numpy_weights(map, poses, ranges, angles, mount, params, 10.0), rtol=1e-9, atol=1e-9)
+    expected = numpy_weights(map, poses, ranges, angles, mount, params, 10.0)
+    model_params = dict(sigma_hit=0.15, z_hit=0.8, z_rand=0.2, range_max=10.0)
+    assert_within_levels(got, expected, ranges, params.max_dist, squash=params.squash, **model_params)
 
 
 def test_an_endpoint_deep_inside_a_solid_block_is_no_hit():
@@ -82,10 +85,11 @@ def test_an_endpoint_deep_inside_a_solid_block_is_no_hit():
     def log_p(d: float) -> float:
         return float(np.log(p.z_hit * np.exp(-0.5 * (d / p.sigma_hit) ** 2) / (np.sqrt(2 * np.pi) * p.sigma_hit) + p.z_rand / 10.0))
 
-    assert surface == pytest.approx(log_p(0.0))  # the endpoint at x = 2.0 lies in a face cell
+    level = half_level(p.max_dist, sigma_hit=p.sigma_hit, z_hit=p.z_hit, z_rand=p.z_rand, range_max=10.0)
+    assert surface == pytest.approx(log_p(0.0), abs=level)  # the endpoint at x = 2.0 lies in a face cell
     # At x = 3.5 the endpoint's cell (centre 3.525, 2.525) is 0.95 m from the nearest face cell
     # (the far face's, centre x = 4.475), not 0 as from the cell it lies in.
-    assert deep == pytest.approx(log_p(0.95)) and deep < surface - 5
+    assert deep == pytest.approx(log_p(0.95), abs=level) and deep < surface - 5
 
 
 def test_bad_parameters_are_clear_errors():

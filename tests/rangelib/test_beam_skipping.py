@@ -7,6 +7,7 @@ import pytest
 from scipy import ndimage
 
 import rangelib
+from lf_levels import assert_within_levels
 
 PARAMS = dict(sigma_hit=0.2, z_hit=0.9, z_rand=0.1, range_max=6.0)
 RES, ORIGIN, MAX_DIST = 0.1, (1.0, -2.0, 0.3), 1.0
@@ -89,7 +90,7 @@ def test_random_clouds_match_amcls_rule(world, seed, skip):
     skipped = np.ones(len(angles), bool)
     got = lf.eval_sensor_model(poses, angles, ranges, **PARAMS, beam_skip=skip, skipped=skipped)
     np.testing.assert_array_equal(skipped, expected_skipped)
-    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
+    assert_within_levels(got, expected, np.where(skipped, np.nan, ranges), MAX_DIST, **PARAMS)
     # The weights are the plain likelihood field's over the kept beams, to the bit.
     kept = ranges.copy()
     kept[skipped] = np.nan
@@ -112,7 +113,7 @@ def test_some_cases_skip_beams_and_some_fall_back(world):
     assert not fallback.any()
     np.testing.assert_array_equal(got, lf.eval_sensor_model(poses, angles, ranges, **PARAMS))
     expected, _ = amcl_reference(poses, angles, ranges, field, 0.5, 0.3, share)
-    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
+    assert_within_levels(got, expected, ranges, MAX_DIST, **PARAMS)
 
 
 def test_unmapped_box_beams_are_skipped_for_a_tracking_cloud():

@@ -10,6 +10,7 @@ from scipy import ndimage
 
 import rangelib
 
+from lf_levels import assert_within_levels, half_level, log_p
 from shared_data import DATA
 
 BASEMENT = DATA / "mit-stata" / "basement_fixed.map.yaml"
@@ -153,7 +154,7 @@ def test_weights_match_the_numpy_reference(small, with_unknown, log):
     got = lf.eval_sensor_model(poses, angles, ranges, **kw)
     expected = reference_weights(poses, angles, ranges, reference_field(occ, res, 0.5, mask), res, origin, 0.5, **kw)
     assert np.isnan(got[:3]).all()
-    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-300)
+    assert_within_levels(got, expected, ranges, 0.5, **kw)
 
 
 @settings(max_examples=40, deadline=None)
@@ -172,7 +173,7 @@ def test_weights_match_the_reference_for_any_parameters(small, sigma, z_hit, z_r
     kw = dict(sigma_hit=sigma, z_hit=z_hit, z_rand=z_rand, range_max=range_max, laser_pose=laser, squash=squash)
     got = lf.eval_sensor_model(poses, angles, ranges, **kw)
     expected = reference_weights(poses, angles, ranges, reference_field(occ, res, max_dist), res, origin, max_dist, **kw)
-    np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-9)
+    assert_within_levels(got, expected, ranges, max_dist, **kw)
 
 
 def test_basement_tracking_cloud_with_and_without_unknown(basement):
@@ -188,7 +189,7 @@ def test_basement_tracking_cloud_with_and_without_unknown(basement):
         field = reference_field(m.occupied, m.resolution, 2.0, mask)
         got = lf.eval_sensor_model(poses, angles, scan, **kw)
         expected = reference_weights(poses, angles, scan, field, m.resolution, grid.origin, 2.0, **kw)
-        np.testing.assert_allclose(got, expected, rtol=1e-12)
+        assert_within_levels(got, expected, scan, 2.0, **kw)
 
 
 def test_threads_do_not_change_a_bit(basement):
@@ -246,7 +247,7 @@ def test_endpoints_off_the_map_and_in_unknown_cells_are_at_max_dist():
         # From the centre of cell (5, 7): a beam of length 0 stays there; one of 50 m leaves the map.
         w = lf.eval_sensor_model([[7.5, 5.5, 0.0]], [0.0, 0.0], [0.0, 50.0], **kw)[0]
         near = np.log(np.exp(-(d**2) / 2) / np.sqrt(2 * np.pi))
-        assert w == pytest.approx(near + far, rel=1e-14)
+        assert w == pytest.approx(near + far, abs=2 * half_level(3.0, **kw))
 
 
 def bad_eval_cases():
@@ -290,3 +291,66 @@ def test_bad_unknown_mask_and_points(small):
     for pts in (np.zeros(2), np.zeros((3, 3))):
         with pytest.raises(ValueError, match="points"):
             lf.distance(pts)
+
+
+def one_beam_weights(lf, grid, distances_cells, kw):
+    """The weight of a single beam from the left of a wall at each distance (cells) from it."""
+    res = grid.resolution
+    poses = np.array([[res * 0.5, res * (grid.shape[0] // 2 + 0.5), 0.0]])
+    wall = grid.shape[1] - 1  # the occupied column
+    return np.array([lf.eval_sensor_model(poses, [0.0], [res * (wall - d)], **kw)[0] for d in distances_cells])
+
+
+@pytest.mark.parametrize("kw", [dict(sigma_hit=0.1, z_hit=0.9, z_rand=0.1, range_max=21.0),
+                                dict(sigma_hit=0.02, z_hit=1.0, z_rand=0.0, range_max=30.0)])
+def test_a_beam_is_within_half_a_level_of_its_log_p_and_on_a_level(kw):
+    """Each beam's log p is one of 65536 evenly spaced levels from log p(max_dist) to log p(0),
+    the nearest: never off by more than half a level. With z_rand = 0 and sigma 2 cm, p at 2 m
+    underflows: floored at the smallest normal double, every level stays finite."""
+    occ = np.zeros((5, 60), bool)
+    occ[:, -1] = True
+    grid = rangelib.OccupancyGrid(occ, 0.05)
+    lf = rangelib.LikelihoodField(grid, 2.0)
+    cells = np.arange(0, 50)
+    got = one_beam_weights(lf, grid, cells, kw)
+    expected = log_p(np.minimum(cells * 0.05, 2.0), **kw)
+    half = half_level(2.0, **kw)
+    assert np.isfinite(got).all()
+    assert np.abs(got - expected).max() <= half * (1 + 1e-9)
+    lo, step = log_p(2.0, **kw), 2 * half
+    level = (got - lo) / step
+    np.testing.assert_allclose(level, np.round(level), rtol=0, atol=1e-6)
+    assert np.abs(got - expected).max() > half / 4  # the quantization is there, not a no-op
+
+
+def test_the_levels_follow_the_parameters_cached_or_not(small):
+    """A second parameter set gets its own levels, and going back gives the first call's bits."""
+    occ, unknown, res, origin, grid = small
+    rng = np.random.default_rng(11)
+    poses = random_poses(rng, 200, occ, res, origin)
+    angles, ranges = random_scan(rng, 40, 3.0)
+    a = dict(PARAMS, range_max=3.0)
+    b = dict(sigma_hit=0.05, z_hit=0.5, z_rand=0.5, range_max=3.0)
+    lf = rangelib.LikelihoodField(grid, 0.5)
+    distances_only = lf.memory_bytes
+    first = lf.eval_sensor_model(poses, angles, ranges, **a)
+    assert lf.memory_bytes == 2 * distances_only  # the levels: 2 bytes a cell more
+    other = lf.eval_sensor_model(poses, angles, ranges, **b)
+    np.testing.assert_array_equal(other, rangelib.LikelihoodField(grid, 0.5).eval_sensor_model(poses, angles, ranges, **b))
+    np.testing.assert_array_equal(lf.eval_sensor_model(poses, angles, ranges, **a), first)
+    field = reference_field(occ, res, 0.5)
+    assert_within_levels(other, reference_weights(poses, angles, ranges, field, res, origin, 0.5, **b), ranges, 0.5, **b)
+
+
+def test_more_beams_than_one_pass_adds_up(small):
+    """70,000 beams: the level sums go past one pass of 65,536 beams' 32-bit sums, still right."""
+    occ, unknown, res, origin, grid = small
+    lf = rangelib.LikelihoodField(grid, 0.5)
+    rng = np.random.default_rng(12)
+    poses = random_poses(rng, 5, occ, res, origin)
+    angles = rng.uniform(-np.pi, np.pi, 70_000)
+    ranges = rng.uniform(0.0, 2.9, 70_000)
+    kw = dict(sigma_hit=0.01, z_hit=1.0, z_rand=1e-6, range_max=3.0)  # many beams near the top level
+    got = lf.eval_sensor_model(poses, angles, ranges, **kw)
+    expected = reference_weights(poses, angles, ranges, reference_field(occ, res, 0.5), res, origin, 0.5, **kw)
+    assert_within_levels(got, expected, ranges, 0.5, **kw)

@@ -51,9 +51,19 @@ struct BeamSkipResult {
 /// Each cell holds the squared distance, in cells, from its centre to the centre of the nearest
 /// occupied cell (the exact Euclidean distance transform of edt.hpp, which is integer when
 /// squared), as uint16 capped at `cap()`: the first squared distance beyond `max_dist`. That is
-/// 2 bytes per cell, exact, and independent of the model's parameters, which a call turns into
-/// a table of log p indexed by squared distance (cap() + 1 entries, 13 KB at AMCL's 2 m on a
-/// 5 cm grid). So max_dist is at most kMaxCells cells.
+/// 2 bytes per cell, exact, and independent of the model's parameters. So max_dist is at most
+/// kMaxCells cells.
+///
+/// The weights come from a second field of 2 bytes per cell made from it for the model's
+/// parameters (kept for the last ones: a filter weighs every scan with the same): each cell's
+/// log p quantized to 16 bits, so that a beam costs one lookup and an integer add, where a
+/// distance and then a table of log p cost two dependent lookups and took twice as long. The
+/// levels are kLevels evenly spaced values from log p at max_dist (the smallest) to log p at
+/// distance 0 (the largest), so a beam's log p is off by at most half a step,
+/// (log p(0) - log p(max_dist)) / (2 (kLevels - 1)): 5e-5 at sigma_hit 0.1 m, z_hit 0.9,
+/// z_rand 0.1, range_max 20 m.
+/// p is floored at the smallest normal double (2.2e-308) so that every level is finite (only
+/// z_rand = 0 with a small sigma_hit reaches it).
 ///
 /// Endpoints as AMCL treats them: the cell that holds the endpoint is looked up (its centre's
 /// distance); an endpoint off the map is at max_dist (the grid's far edges count as off it, as
@@ -67,6 +77,8 @@ class LikelihoodField {
  public:
   /// Longest max_dist in cells: its squared distances, plus one, must fit in uint16.
   static constexpr int kMaxCells = 255;
+  /// Levels of a quantized log-likelihood.
+  static constexpr int kLevels = 65536;
 
   /// `unknown`: empty, or height * width bytes, row-major, nonzero for an unknown cell.
   /// Throws std::invalid_argument for max_dist not positive and finite, over kMaxCells cells,
@@ -80,7 +92,9 @@ class LikelihoodField {
   bool unknown_is_far() const { return unknown_is_far_; }
   /// The stored value of a distance beyond max_dist (and of off-map and masked endpoints).
   std::uint16_t cap() const { return cap_; }
-  std::size_t memory_bytes() const { return field_.size() * sizeof(std::uint16_t); }
+  /// The distance field's bytes and, once a weight has been asked for, the log-likelihood
+  /// field's.
+  std::size_t memory_bytes() const;
   /// Index of the stored value of world point (x, y) (finite), the ring's for off-grid points.
   std::size_t index_of(double x, double y) const;
 
@@ -93,12 +107,13 @@ class LikelihoodField {
   /// (pose composed with params.laser_pose) moved by (r cos a, r sin a), and d its cell's
   /// distance (above),
   ///   log L = sum_j log(z_hit * N(d_j; 0, sigma_hit) + z_rand / range_max),
-  /// N the normalized Gaussian density. out[i] = squash * log L (params.log) or
-  /// exp(squash * log L); 0 (or 1) when no beam is used; NaN for a non-finite pose, and for
-  /// every pose when a used beam's angle is not finite. Beams whose range is not in
-  /// [0, range_max) (NaN, infinite, negative, max range) are skipped. Threads over blocks of
-  /// poses; each pose's sum runs in beam order, so results do not depend on the thread count
-  /// or on whether the build has AVX2. Throws std::invalid_argument for bad parameters.
+  /// N the normalized Gaussian density, each term quantized (see the class). out[i] = squash *
+  /// log L (params.log) or exp(squash * log L); 0 (or 1) when no beam is used; NaN for a
+  /// non-finite pose, and for every pose when a used beam's angle is not finite. Beams whose
+  /// range is not in [0, range_max) (NaN, infinite, negative, max range) are skipped. Threads
+  /// over blocks of poses; each pose's levels are added as integers, so results do not depend on
+  /// the thread count or on whether the build has AVX2. Throws std::invalid_argument for bad
+  /// parameters.
   void eval_sensor_model(const double* poses, std::size_t n, const double* angles,
                          const double* ranges, std::size_t k, const LikelihoodFieldParams& params,
                          double* out, int threads) const;
@@ -121,14 +136,16 @@ class LikelihoodField {
                                    double* out, std::uint8_t* skipped, int threads) const;
 
   /// log p of each stored value q = 0 .. cap(): p = z_hit * N(d; 0, sigma_hit) +
-  /// z_rand / range_max, d = min(sqrt(q) * resolution, max_dist) (d = max_dist at cap()).
+  /// z_rand / range_max, d = min(sqrt(q) * resolution, max_dist) (d = max_dist at cap()),
+  /// p floored at the smallest normal double; exact, before quantization.
   std::vector<double> log_likelihoods(const LikelihoodFieldParams& params) const;
 
  private:
   class PoseFrame;
-  struct TableCache;  // the last parameters' table: a filter weighs every scan with the same
-  FieldLookup lookup(const double* log_p) const;
-  std::shared_ptr<const std::vector<double>> table_for(const LikelihoodFieldParams& p) const;
+  struct LogField;
+  struct LogFieldCache;  // the last parameters' field
+  FieldLookup lookup() const;
+  std::shared_ptr<const LogField> log_field_for(const LikelihoodFieldParams& p) const;
   /// The first stored value whose distance is not below `distance` (at most cap()).
   std::uint16_t first_not_below(double distance) const;
   /// The weights of the endpoints (ex, ey) (cells, laser frame), all finite.
@@ -147,7 +164,7 @@ class LikelihoodField {
   // (H + 2) x (W + 2) values, row-major: the grid inside a ring of cap() (see FieldLookup),
   // then one of padding so that a 32-bit gather of the last value stays inside.
   std::vector<std::uint16_t, HugePageAllocator<std::uint16_t>> field_;
-  std::shared_ptr<TableCache> cache_;
+  std::shared_ptr<LogFieldCache> cache_;
 };
 
 }  // namespace rangelib

@@ -13,16 +13,18 @@
 
 namespace rangelib {
 
-/// What the inner loop reads: the stored values (squared cell distances, capped) of the grid
-/// with a ring of one cell around it that holds the cap, row-major, `wb` = W + 2 columns and
-/// `hb` = H + 2 rows; and log p by stored value. Coordinates are biased by one cell so that grid
-/// cell (r, c) is ring cell (r + 1, c + 1): every point off the grid is clamped onto the ring,
-/// so no lane needs a mask.
+/// What the inner loop reads: a uint16 per cell (a squared cell distance, capped, or a
+/// quantized log-likelihood) of the grid with a ring of one cell around it that holds the
+/// value of a point off the map, row-major, `wb` = W + 2 columns and `hb` = H + 2 rows.
+/// Coordinates are biased by one cell so that grid cell (r, c) is ring cell (r + 1, c + 1):
+/// every point off the grid is clamped onto the ring, so no lane needs a mask.
 struct FieldLookup {
   const std::uint16_t* field;
-  const double* log_p;
   int wb, hb;
 };
+
+/// Most beams one weigh_block call adds up: 65535 * kBeamsPerPass still fits its uint32 sums.
+constexpr std::size_t kBeamsPerPass = 65536;
 
 /// Laser poses in the biased grid frame: position (x, y) in cells plus one, heading cosine c
 /// and sine s. Lanes past a block's last pose hold x = y = NaN, which land on the ring.
@@ -42,19 +44,20 @@ inline std::size_t field_index(const FieldLookup& f, double gx, double gy) {
   return std::size_t(ring_cell(gy, f.hb - 1)) * f.wb + ring_cell(gx, f.wb - 1);
 }
 
-/// acc[i] = sum over j < k, in order, of log_p[field[cell of endpoint j of pose i]], for
+/// acc[i] = sum over j < k (k <= kBeamsPerPass) of field[cell of endpoint j of pose i], for
 /// i < count (a multiple of 16); endpoint j is the pose's position plus the beam offset
 /// (ex[j], ey[j]) (cells, laser frame) rotated by its heading, x + c ex - s ey and
-/// y + s ex + c ey, each as two fused multiply-adds.
+/// y + s ex + c ey, each as two fused multiply-adds. Integer sums: exact in any order.
 inline void weigh_block_scalar(const FieldLookup& f, const LaserBlock& b, std::size_t count,
-                               const double* ex, const double* ey, std::size_t k, double* acc) {
+                               const double* ex, const double* ey, std::size_t k,
+                               std::uint32_t* acc) {
   for (std::size_t i = 0; i < count; ++i) {
     const double x = b.x[i], y = b.y[i], c = b.c[i], s = b.s[i];
-    double sum = 0.0;
+    std::uint32_t sum = 0;
     for (std::size_t j = 0; j < k; ++j) {
       const double gx = std::fma(-s, ey[j], std::fma(c, ex[j], x));
       const double gy = std::fma(c, ey[j], std::fma(s, ex[j], y));
-      sum += f.log_p[f.field[field_index(f, gx, gy)]];
+      sum += f.field[field_index(f, gx, gy)];
     }
     acc[i] = sum;
   }

@@ -1,6 +1,6 @@
 // The likelihood field model's inner loop in vector lanes (builds with AVX2 and FMA): eight
 // poses at a time with AVX2 (two vectors of four doubles), sixteen with AVX-512 (two of eight).
-// The same operations as weigh_block_scalar, in the same order, so the same bits.
+// The same coordinates as weigh_block_scalar and integer sums, so the same results.
 #pragma once
 
 #include "rangelib/likelihood_field_kernel.hpp"
@@ -52,56 +52,54 @@ inline __m256i gather_field(const FieldLookup& f, __m256i index) {
   return _mm256_and_si256(words, _mm256_set1_epi32(0xFFFF));
 }
 
-/// log_p[q] for four indices: the masked gather with every lane on, since GCC 12 warns about
-/// the plain one's undefined source operand.
-inline __m256d gather_log_p(const double* log_p, __m128i q) {
-  const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
-  return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), log_p, q, all, 8);
-}
-
 #if defined(__AVX512F__)
-/// Two vectors of eight poses per pass: their gathers, the bottleneck, overlap (6% faster
-/// than one vector).
+/// Sixteen poses per pass, as two vectors of eight for the coordinates and one gather of
+/// sixteen values.
 inline void weigh_block_avx512(const FieldLookup& f, const LaserBlock& b, std::size_t count,
-                               const double* ex, const double* ey, std::size_t k, double* acc) {
+                               const double* ex, const double* ey, std::size_t k,
+                               std::uint32_t* acc) {
   const RingIndex ring(f);
+  const __m512i low16 = _mm512_set1_epi32(0xFFFF);
   for (std::size_t i = 0; i < count; i += 16) {
-    __m512d x[2], y[2], c[2], s[2], sum[2];
+    __m512d x[2], y[2], c[2], s[2];
     for (int g = 0; g < 2; ++g) {
       x[g] = _mm512_load_pd(b.x + i + 8 * g);
       y[g] = _mm512_load_pd(b.y + i + 8 * g);
       c[g] = _mm512_load_pd(b.c + i + 8 * g);
       s[g] = _mm512_load_pd(b.s + i + 8 * g);
-      sum[g] = _mm512_setzero_pd();
     }
+    __m512i sum = _mm512_setzero_si512();
     for (std::size_t j = 0; j < k; ++j) {
       const __m512d bx = _mm512_set1_pd(ex[j]), by = _mm512_set1_pd(ey[j]);
+      __m256i index[2];
       for (int g = 0; g < 2; ++g) {
         const __m512d gx = _mm512_fnmadd_pd(s[g], by, _mm512_fmadd_pd(c[g], bx, x[g]));
         const __m512d gy = _mm512_fmadd_pd(c[g], by, _mm512_fmadd_pd(s[g], bx, y[g]));
         // The masked forms of the conversion and the gather (all lanes kept): GCC 12 warns
         // about the plain ones' undefined source operand.
-        const __m256i col = _mm512_maskz_cvttpd_epi32(0xFF, gx);
-        const __m256i row = _mm512_maskz_cvttpd_epi32(0xFF, gy);
-        const __m256i q = gather_field(f, ring(col, row));
-        const __m512d log_p = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), 0xFF, q, f.log_p, 8);
-        sum[g] = _mm512_add_pd(sum[g], log_p);
+        index[g] = ring(_mm512_maskz_cvttpd_epi32(0xFF, gx), _mm512_maskz_cvttpd_epi32(0xFF, gy));
       }
+      const __m512i both = _mm512_inserti64x4(_mm512_castsi256_si512(index[0]), index[1], 1);
+      // 32-bit words at 2-byte steps (uint16 has no gather), the high half dropped.
+      const __m512i words = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), 0xFFFF, both,
+                                                        f.field, 2);
+      sum = _mm512_add_epi32(sum, _mm512_and_si512(words, low16));
     }
-    for (int g = 0; g < 2; ++g) _mm512_storeu_pd(acc + i + 8 * g, sum[g]);
+    _mm512_storeu_si512(acc + i, sum);
   }
 }
 #endif
 
 inline void weigh_block_avx2(const FieldLookup& f, const LaserBlock& b, std::size_t count,
-                             const double* ex, const double* ey, std::size_t k, double* acc) {
+                             const double* ex, const double* ey, std::size_t k,
+                             std::uint32_t* acc) {
   const RingIndex ring(f);
   for (std::size_t i = 0; i < count; i += 8) {
     const __m256d x0 = _mm256_load_pd(b.x + i), y0 = _mm256_load_pd(b.y + i),
                   c0 = _mm256_load_pd(b.c + i), s0 = _mm256_load_pd(b.s + i);
     const __m256d x1 = _mm256_load_pd(b.x + i + 4), y1 = _mm256_load_pd(b.y + i + 4),
                   c1 = _mm256_load_pd(b.c + i + 4), s1 = _mm256_load_pd(b.s + i + 4);
-    __m256d a0 = _mm256_setzero_pd(), a1 = a0;
+    __m256i sum = _mm256_setzero_si256();
     const auto truncated = [](__m256d x, __m256d y, __m256d c, __m256d s, __m256d bx,
                               __m256d by, __m128i& col, __m128i& row) {
       const __m256d gx = _mm256_fnmadd_pd(s, by, _mm256_fmadd_pd(c, bx, x));
@@ -114,18 +112,14 @@ inline void weigh_block_avx2(const FieldLookup& f, const LaserBlock& b, std::siz
       __m128i col0, row0, col1, row1;
       truncated(x0, y0, c0, s0, bx, by, col0, row0);
       truncated(x1, y1, c1, s1, bx, by, col1, row1);
-      const __m256i q =
-          gather_field(f, ring(_mm256_set_m128i(col1, col0), _mm256_set_m128i(row1, row0)));
-      a0 = _mm256_add_pd(a0, gather_log_p(f.log_p, _mm256_castsi256_si128(q)));
-      a1 = _mm256_add_pd(a1, gather_log_p(f.log_p, _mm256_extracti128_si256(q, 1)));
+      sum = _mm256_add_epi32(
+          sum, gather_field(f, ring(_mm256_set_m128i(col1, col0), _mm256_set_m128i(row1, row0))));
     }
-    _mm256_storeu_pd(acc + i, a0);
-    _mm256_storeu_pd(acc + i + 4, a1);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(acc + i), sum);
   }
 }
 
-/// count_block_scalar in lanes of eight (the AVX-512 build uses it too: pass 1 reads the
-/// field only, no log_p gather to overlap).
+/// count_block_scalar in lanes of eight (the AVX-512 build uses it too).
 inline void count_block_avx2(const FieldLookup& f, const LaserBlock& b, std::size_t count,
                              const double* ex, const double* ey, std::size_t k,
                              std::uint16_t below, std::uint32_t* hits) {
