@@ -145,9 +145,9 @@ LikelihoodField::LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, doub
   // The first squared distance beyond max_dist: distances are sqrt of integers.
   cap_ = std::uint16_t(std::floor(cells * cells) + 1.0);
   const std::vector<float> dist = distance_transform(*grid_);
-  field_.assign((h + 2) * (w + 2) + 1, cap_);  // the ring holds the cap
-  field_.back() = 0;
   const std::vector<std::uint8_t>& occupied = grid_->cells();
+  std::vector<std::uint16_t> values(n);
+  std::size_t r0 = h, r1 = 0, c0 = w, c1 = 0;  // the rows and columns of values below the cap
   for (std::size_t i = 0; i < n; ++i) {
     // The EDT's float is the square root of an integer; squared and rounded it is that integer
     // again (exact below 2^22, and anything past kMaxCells + 1 cells is capped anyway).
@@ -155,18 +155,30 @@ LikelihoodField::LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, doub
     double q = cap_;
     if (d <= kMaxCells + 1.0) q = std::min(std::round(d * d), q);  // +inf (no obstacle) fails
     if (unknown_is_far_ && unknown[i] && !occupied[i]) q = cap_;
-    field_[(i / w + 1) * (w + 2) + i % w + 1] = std::uint16_t(q);
+    values[i] = std::uint16_t(q);
+    if (values[i] == cap_) continue;
+    r0 = std::min(r0, i / w), r1 = std::max(r1, i / w + 1);
+    c0 = std::min(c0, i % w), c1 = std::max(c1, i % w + 1);
   }
+  if (r0 >= r1) r0 = r1 = c0 = c1 = 0;  // all at the cap: the ring alone
+  // Cells outside the box hold the cap, as the ring does: the ring stands in for them too.
+  col0_ = int(c0);
+  row0_ = int(r0);
+  wb_ = int(c1 - c0) + 2;
+  hb_ = int(r1 - r0) + 2;
+  field_.assign(std::size_t(wb_) * hb_ + 1, cap_);
+  field_.back() = 0;
+  for (std::size_t r = r0; r < r1; ++r)
+    std::copy(values.begin() + r * w + c0, values.begin() + r * w + c1,
+              field_.begin() + (r - r0 + 1) * wb_ + 1);
 }
 
 std::size_t LikelihoodField::index_of(double x, double y) const {
   const Eigen::Vector2d p = grid_->world_to_grid({x, y});
-  return field_index(lookup(), p.x() + 1.0, p.y() + 1.0);
+  return field_index(lookup(), p.x() + (1.0 - col0_), p.y() + (1.0 - row0_));
 }
 
-FieldLookup LikelihoodField::lookup() const {
-  return {field_.data(), grid_->width() + 2, grid_->height() + 2};
-}
+FieldLookup LikelihoodField::lookup() const { return {field_.data(), wb_, hb_}; }
 
 std::size_t LikelihoodField::memory_bytes() const {
   std::size_t bytes = field_.size() * sizeof(std::uint16_t);
@@ -234,7 +246,9 @@ void LikelihoodField::distance(const double* xy, std::size_t m, double* out) con
 /// Laser poses of blocks of robot poses in the biased grid frame.
 class LikelihoodField::PoseFrame {
  public:
-  PoseFrame(const OccupancyGrid& g, const Pose2& laser) : o_(laser) {
+  /// `col0`, `row0`: the grid cell that the field's first cell inside the ring holds.
+  PoseFrame(const OccupancyGrid& g, const Pose2& laser, int col0, int row0)
+      : o_(laser), bias_x_(1.0 - col0), bias_y_(1.0 - row0) {
     // The laser's grid heading is the pose's heading turned by beta: one sine and cosine a pose.
     const double beta = g.world_to_grid_angle(o_.theta);
     cb_ = std::cos(beta);
@@ -263,8 +277,8 @@ class LikelihoodField::PoseFrame {
     for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {  // no branches: it vectorizes
       const double c = block.c[i], s = block.s[i];
       const double lx = x[i] + (c * o_.x - s * o_.y), ly = y[i] + (s * o_.x + c * o_.y);
-      block.x[i] = (t_.x() + (ax_.x() * lx + ay_.x() * ly)) + 1.0;  // biased onto the ring
-      block.y[i] = (t_.y() + (ax_.y() * lx + ay_.y() * ly)) + 1.0;
+      block.x[i] = (t_.x() + (ax_.x() * lx + ay_.x() * ly)) + bias_x_;  // onto the ring
+      block.y[i] = (t_.y() + (ax_.y() * lx + ay_.y() * ly)) + bias_y_;
       block.c[i] = c * cb_ - s * sb_;
       block.s[i] = s * cb_ + c * sb_;
     }
@@ -272,6 +286,7 @@ class LikelihoodField::PoseFrame {
 
  private:
   Pose2 o_;
+  double bias_x_, bias_y_;
   double cb_ = 1.0, sb_ = 0.0;
   Eigen::Vector2d t_, ax_, ay_;
 };
@@ -280,8 +295,8 @@ void LikelihoodField::weigh(const double* poses, std::size_t n, const std::vecto
                             const std::vector<double>& ey, const LikelihoodFieldParams& params,
                             double* out, int threads) const {
   const std::shared_ptr<const LogField> logs = log_field_for(params);
-  const FieldLookup f{logs->field.data(), grid_->width() + 2, grid_->height() + 2};
-  const PoseFrame frame(*grid_, params.laser_pose);
+  const FieldLookup f{logs->field.data(), wb_, hb_};
+  const PoseFrame frame(*grid_, params.laser_pose, col0_, row0_);
   const std::size_t k = ex.size();
   const double base = double(k) * logs->lo;
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
@@ -336,7 +351,7 @@ void LikelihoodField::count_hits(const double* poses, std::size_t n,
                                  int threads) const {
   const std::size_t k = ex.size();
   const FieldLookup f = lookup();
-  const PoseFrame frame(*grid_, laser);
+  const PoseFrame frame(*grid_, laser, col0_, row0_);
   std::mutex merge;
   std::fill(hits, hits + k, 0u);
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {

@@ -354,3 +354,32 @@ def test_more_beams_than_one_pass_adds_up(small):
     got = lf.eval_sensor_model(poses, angles, ranges, **kw)
     expected = reference_weights(poses, angles, ranges, reference_field(occ, res, 0.5), res, origin, 0.5, **kw)
     assert_within_levels(got, expected, ranges, 0.5, **kw)
+
+
+def test_a_building_in_a_large_empty_map_is_stored_in_its_box_and_weighs_the_same():
+    """Only the box of cells within max_dist of an obstacle is stored (the rest is the ring's
+    max_dist): distances everywhere, weights and beam skipping are still the reference's."""
+    occ = np.zeros((120, 150), bool)
+    occ[70:80, 30:45] = True
+    occ[85, 50] = True
+    res, max_dist, origin = 0.1, 0.5, (-3.0, 2.0, 0.4)
+    grid = rangelib.OccupancyGrid(occ, res, origin)
+    lf = rangelib.LikelihoodField(grid, max_dist)
+    box_h, box_w = (85 + 5) - (70 - 5) + 1, (50 + 5) - (30 - 5) + 1  # 5 cells = 0.5 m around
+    assert lf.memory_bytes == 2 * ((box_h + 2) * (box_w + 2) + 1)
+    rows, cols = np.mgrid[0:120, 0:150]
+    centres = np.asarray(grid.cell_to_world(np.c_[(cols + 0.5).ravel(), (rows + 0.5).ravel()]))
+    field = reference_field(occ, res, max_dist)
+    np.testing.assert_allclose(lf.distance(centres), field.ravel(), rtol=1e-15, atol=0)
+    rng = np.random.default_rng(13)
+    points = np.asarray(grid.cell_to_world(rng.uniform(-10, 160, (5000, 2))))
+    np.testing.assert_allclose(lf.distance(points), reference_distance(points, field, res, origin, max_dist),
+                               rtol=1e-15, atol=0)
+    poses = random_poses(rng, 500, occ, res, origin, margin=10)
+    angles, ranges = random_scan(rng, 50, 6.0)
+    kw = dict(PARAMS, range_max=6.0)
+    expected = reference_weights(poses, angles, ranges, field, res, origin, max_dist, **kw)
+    assert_within_levels(lf.eval_sensor_model(poses, angles, ranges, **kw), expected, ranges, max_dist, **kw)
+    empty = rangelib.LikelihoodField(rangelib.OccupancyGrid(np.zeros((30, 40), bool), res), max_dist)
+    assert empty.memory_bytes == 2 * (2 * 2 + 1)  # the ring alone
+    np.testing.assert_array_equal(empty.distance(centres[:100]), max_dist)

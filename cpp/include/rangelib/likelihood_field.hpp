@@ -161,9 +161,13 @@ class LikelihoodField {
   double max_dist_;
   bool unknown_is_far_;
   std::uint16_t cap_;
-  // (H + 2) x (W + 2) values, row-major: the grid inside a ring of cap() (see FieldLookup),
-  // then one of padding so that a 32-bit gather of the last value stays inside.
+  // hb_ x wb_ values, row-major: the smallest box of grid cells that holds every value below
+  // cap() (the cell at grid column col0_, row row0_ first) inside a ring of cap() (see
+  // FieldLookup), then one of padding so that a 32-bit gather of the last value stays inside.
+  // Cropped to the box, the field of a building in a larger map is smaller and misses the
+  // cache less.
   std::vector<std::uint16_t, HugePageAllocator<std::uint16_t>> field_;
+  int col0_ = 0, row0_ = 0, wb_ = 2, hb_ = 2;
   std::shared_ptr<LogFieldCache> cache_;
 };
 
