@@ -195,3 +195,54 @@ def test_the_command_writes_results_a_summary_and_a_config_for_run(tmp_path, cap
     assert main(["sweep", str(spec), "--out", str(out), "--dry-run"]) == 0
     listing = capsys.readouterr()
     assert "2 already finished" in listing.err and listing.out.count("finished") == 2
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory) -> dict[str, str]:
+    """A simulated drive in building 31 written by the project's bag writer: a ROS 1 bag file and
+    a ROS 2 bag directory (each with its map on /map), and the ground truth."""
+    folder = tmp_path_factory.mktemp("bags")
+    drive = simulate(load_map(BUILDING), SimulationConfig.with_noise("some", duration=4.0), seed=6)
+    ros1 = drive.write(folder / "ros1", format="ros1", map=load_map(BUILDING))
+    ros2 = drive.write(folder / "ros2", format="ros2")
+    return {"ros1": str(ros1), "ros2": str(ros2), "truth": str(folder / "ros1" / "ground_truth.tum"),
+            "truth2": str(folder / "ros2" / "ground_truth.tum")}
+
+
+def test_bags_sweep_through_the_local_executor_as_run_reads_them(bags, tmp_path):
+    """Two cases: a ROS 1 bag with its map taken from its /map topic, a ROS 2 bag directory with
+    the map file and the bag options of `localizer run --bag` spelled out; both against truth."""
+    spec = parse_spec({
+        "map": BUILDING,
+        "bags": [{"bag": bags["ros1"], "map_topic": "/map", "ground_truth": bags["truth"]},
+                 {"bag": bags["ros2"], "ground_truth": bags["truth2"], "scan_topic": "/scan", "odom_topic": "/odom",
+                  "odom_frame": "odom", "base_frame": "base_link"}],
+        "initial": "tracking",
+        "config": SMALL,
+    })
+    with LocalExecutor(2) as executor:
+        report = run_sweep(spec, tmp_path / "out", executor)
+    assert (report.ran, report.failed) == (2, 0)
+    rows = {Path(r["bag"]).name: r for r in read_rows(tmp_path / "out" / "results.csv").values()}
+    assert set(rows) == {"drive.bag", "drive"}
+    for row in rows.values():
+        assert row["status"] == "ok" and row["error"] == "", row["error"]
+        assert int(row["scans"]) == 40 and float(row["position_rmse_m"]) < 0.5  # 4 s at 10 Hz, tracked
+    assert rows["drive.bag"]["map"] == f"{bags['ros1']}:/map"
+    # The bag's contents name the case: the same sweep again runs nothing.
+    with LocalExecutor(1) as executor:
+        assert run_sweep(spec, tmp_path / "out", executor).skipped == 2
+
+
+def test_bad_bag_entries_are_refused_before_anything_runs(bags):
+    for bad, message in [
+        ({"map": BUILDING, "logs": [bags["ros1"]]}, "under `bags:`"),
+        ({"map": BUILDING, "logs": [bags["ros2"]]}, "under `bags:`"),
+        ({"map": BUILDING, "bags": [{"bag": bags["ros1"], "topic": "/scan"}]}, "bags: expected"),
+        ({"map": BUILDING, "bags": [{"bag": bags["ros1"], "map": BUILDING, "map_topic": "/map"}]}, "not both"),
+        ({"map": BUILDING, "bags": [{"bag": bags["ros1"], "laser_pose": [0.1, 0.0]}]}, "laser_pose"),
+        ({"bags": [bags["ros1"]]}, "needs `map:`"),
+        ({"map": [BUILDING, BUILDING + "x"], "bags": [bags["ros1"]]}, "name its map"),
+    ]:
+        with pytest.raises(LocalizerError, match=message):
+            parse_spec(bad)

@@ -24,7 +24,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Union
 
 import numpy as np
 
@@ -35,9 +35,11 @@ from localizer.eval.scan_fit import ScanFit
 from localizer.experiments.executor import Executor, Outcome, Shared, Task
 from localizer.experiments.sim_table import localize_drive, simulate_drive
 from localizer.experiments.sweep_results import write_outputs
-from localizer.experiments.sweep_spec import Case, LogInput, SimInput, Spec, expand
+from localizer.experiments.sweep_inputs import BagInput, LogInput, SimInput
+from localizer.experiments.sweep_spec import Case, Spec, expand
 from localizer.io.cmu_log import read_cmu_log
 from localizer.io.maps import load_map
+from localizer.io.ros_bag import BagReader, read_map_topic
 from localizer.io.trajectory import read_tum
 from localizer.replay import ReplayResult, replay
 from localizer.version import code_version
@@ -69,14 +71,47 @@ def _fit_figures(map: Map, result: ReplayResult, threads: int) -> dict[str, Any]
     return figures
 
 
-def run_case(map: Map, log: bytes | None, truth: bytes | None, case: Case) -> dict[str, Any]:
+#: A file as the driver ships it: its bytes, or a directory's (a ROS 2 bag) by relative path.
+FileData = Union[bytes, dict[str, bytes]]
+
+
+def read_input_file(path: str) -> FileData:
+    """A log, bag or ground truth file's contents (a directory: each file's, by relative path).
+
+    Raises
+    ------
+    LocalizerError
+        When it cannot be read.
+    """
+    try:
+        root = Path(path)
+        if root.is_dir():
+            return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+        return root.read_bytes()
+    except OSError as error:
+        raise LocalizerError(f"{path}: cannot read: {error.strerror or error}") from None
+
+
+def write_input_file(data: FileData, path: Path) -> Path:
+    """``data`` (:func:`read_input_file`) written back at ``path``, in a worker's scratch directory."""
+    if isinstance(data, bytes):
+        path.write_bytes(data)
+        return path
+    for name, content in data.items():
+        (path / name).parent.mkdir(parents=True, exist_ok=True)
+        (path / name).write_bytes(content)
+    return path
+
+
+def run_case(map: Map, log: FileData | None, truth: bytes | None, case: Case) -> dict[str, Any]:
     """One case, in a worker: its figures (``scans``, ``code_version`` and those of its input kind).
 
     Parameters
     ----------
     map : Map
     log, truth : bytes or None
-        A log input's file and ground truth (TUM), as read by the driver.
+        A log or bag input's file (a ROS 2 bag: its directory's files) and ground truth (TUM),
+        as read by the driver.
     case : Case
     """
     config = case.config
@@ -87,31 +122,41 @@ def run_case(map: Map, log: bytes | None, truth: bytes | None, case: Case) -> di
                                  kidnap_at=case.input.kidnap_at, workdir=workdir)
             evaluation, result = localize_drive(map, sim, config.filter, case.initial, workdir=workdir,
                                                 convergence=config.convergence)
-            figures = _truth_figures(evaluation.metrics())
+            return {**_truth_figures(evaluation.metrics()), "scans": result.scans, "code_version": code_version()}
+        assert log is not None
+        source = case.input.log if isinstance(case.input, LogInput) else case.input.bag
+        path = write_input_file(log, workdir / Path(source).name)  # the name keeps a .gz or .bag suffix
+        initial = None
+        if truth is not None:
+            (workdir / "truth.tum").write_bytes(truth)
+            gt_times, gt_poses = read_tum(workdir / "truth.tum")
+        if case.initial == "tracking":
+            init = config.filter.initialization
+            sigma = np.array([init.sigma_xy, init.sigma_xy, init.sigma_theta])
+            initial = gt_poses[0] + np.random.default_rng(case.seed).normal(0.0, sigma)
+        if isinstance(case.input, BagInput):
+            records: Any = BagReader(path, **case.input.reader_options())
         else:
-            assert log is not None
-            path = workdir / Path(case.input.log).name  # the name keeps a .gz suffix
-            path.write_bytes(log)
-            initial = None
-            if truth is not None:
-                (workdir / "truth.tum").write_bytes(truth)
-                gt_times, gt_poses = read_tum(workdir / "truth.tum")
-            if case.initial == "tracking":
-                init = config.filter.initialization
-                sigma = np.array([init.sigma_xy, init.sigma_xy, init.sigma_theta])
-                initial = gt_poses[0] + np.random.default_rng(case.seed).normal(0.0, sigma)
-            with read_cmu_log(path, laser=config.laser, skip_bad_lines=case.input.skip_bad_lines) as records:
-                result = replay(map, records, config.filter, initial_pose=initial, tum_path=workdir / "est.tum",
-                                convergence=config.convergence, source=case.input.log)
-            if truth is not None:
-                figures = _truth_figures(evaluate(gt_times, gt_poses, *read_tum(workdir / "est.tum")).metrics())
-            else:
-                figures = _fit_figures(map, result, case.cpus)
+            records = read_cmu_log(path, laser=config.laser, skip_bad_lines=case.input.skip_bad_lines)
+        with records as stream:
+            result = replay(map, stream, config.filter, initial_pose=initial, tum_path=workdir / "est.tum",
+                            convergence=config.convergence, source=source)
+        if truth is not None:
+            figures = _truth_figures(evaluate(gt_times, gt_poses, *read_tum(workdir / "est.tum")).metrics())
+        else:
+            figures = _fit_figures(map, result, case.cpus)
     return {**figures, "scans": result.scans, "code_version": code_version()}
 
 
-def _digest(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()[:16]
+def _digest(data: FileData) -> str:
+    h = hashlib.sha256()
+    if isinstance(data, bytes):
+        h.update(data)
+    else:  # names and contents, in order
+        for name, content in data.items():
+            h.update(f"{name}\0{len(content)}\0".encode())
+            h.update(content)
+    return h.hexdigest()[:16]
 
 
 def map_digest(map: Map) -> str:
@@ -128,7 +173,7 @@ class Inputs:
     """The maps and files a sweep reads, loaded once by the driver, by their path in the spec."""
 
     maps: dict[str, Map] = field(default_factory=dict)
-    files: dict[str, bytes] = field(default_factory=dict)
+    files: dict[str, FileData] = field(default_factory=dict)
     digests: dict[str, str] = field(default_factory=dict)
 
     @classmethod
@@ -141,17 +186,16 @@ class Inputs:
             For a map or file that cannot be read.
         """
         inputs = cls()
-        for path in dict.fromkeys(i.map for i in spec.inputs):
-            inputs.maps[path] = load_map(path)
-            inputs.digests[path] = map_digest(inputs.maps[path])
         for input in spec.inputs:
-            if isinstance(input, LogInput):
-                for path in filter(None, (input.log, input.ground_truth)):
+            if input.map not in inputs.maps:
+                topic = getattr(input, "map_topic", None)
+                inputs.maps[input.map] = load_map(input.map) if topic is None else read_map_topic(input.bag, topic)
+                inputs.digests[input.map] = map_digest(inputs.maps[input.map])
+            if isinstance(input, (LogInput, BagInput)):
+                source = input.log if isinstance(input, LogInput) else input.bag
+                for path in filter(None, (source, input.ground_truth)):
                     if path not in inputs.files:
-                        try:
-                            inputs.files[path] = Path(path).read_bytes()
-                        except OSError as error:
-                            raise LocalizerError(f"{path}: cannot read: {error.strerror or error}") from None
+                        inputs.files[path] = read_input_file(path)
                         inputs.digests[path] = _digest(inputs.files[path])
         return inputs
 
@@ -163,8 +207,8 @@ class Inputs:
     def task(case: Case) -> Task:
         """The task of a case: :func:`run_case` on the case's shared map and files."""
         log = truth = None
-        if isinstance(case.input, LogInput):
-            log = Shared(f"file:{case.input.log}")
+        if isinstance(case.input, (LogInput, BagInput)):
+            log = Shared(f"file:{case.input.log if isinstance(case.input, LogInput) else case.input.bag}")
             truth = None if case.input.ground_truth is None else Shared(f"file:{case.input.ground_truth}")
         return Task(run_case, (Shared(f"map:{case.input.map}"), log, truth, case), cpus=case.cpus)
 
@@ -174,6 +218,8 @@ def case_columns(case: Case) -> dict[str, Any]:
     columns: dict[str, Any] = {"key": case.key, "status": None, "input": case.input.label, "map": case.input.map}
     if isinstance(case.input, SimInput):
         columns.update(noise=case.input.noise, duration_s=case.input.duration, drive_seed=case.drive_seed)
+    elif isinstance(case.input, BagInput):
+        columns.update(bag=case.input.bag, ground_truth=case.input.ground_truth)
     else:
         columns.update(log=case.input.log, ground_truth=case.input.ground_truth)
     return {**columns, "seed": case.seed, "initial": case.initial, **case.params}

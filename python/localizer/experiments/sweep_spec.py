@@ -5,6 +5,7 @@ A spec is a mapping::
     map: ../shared/data/mit-stata/building_31.yaml     # or a list of maps
     simulate: {duration: 30, noise: some}               # drives simulated per case ...
     logs: [robotdata1.log.gz, {log: a.log, map: m.yaml, ground_truth: a.tum}]   # ... and/or CMU logs
+    bags: [drive.bag, {bag: drive/, map_topic: /map, scan_topic: /scan}]         # ... and/or ROS bags
     seeds: [1, 2, 3]                                    # filter seeds (and drive seeds), default [0]
     config: my.yaml                                     # base configuration: a file or a mapping
     initial: global                                     # or tracking (around the true start; needs truth)
@@ -20,7 +21,8 @@ mapping sets several keys together (its ``name``, if any, labels it). Random val
 ``{choice: [...]}``, drawn per case from generators seeded by (``random.seed``, grid point,
 draw), so the same spec always gives the same draws. Cases are inputs x grid points x draws x
 seeds (x ``simulate.seeds``, drives, when given; otherwise a drive's seed is the case's).
-Relative paths are read from the current directory, as the other commands' paths are.
+Relative paths are read from the current directory, as the other commands' paths are. The
+inputs' entries are :mod:`localizer.experiments.sweep_inputs`'s.
 
 Every case's configuration is built and checked here, before any runs. In a sweep
 ``ray_casting.threads`` is each case's CPU request; 0 (all cores, the default) means 1.
@@ -35,61 +37,22 @@ import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 import yaml
 
 from localizer.core.config import FLAT_KEYS
 from localizer.errors import LocalizerError
+from localizer.experiments.sweep_inputs import Input, SimInput, as_list, input_identity, parse_inputs
 from localizer.run_config import RUN_FLAT_KEYS, RunConfig, load_config
-from localizer.sim.simulator import NOISE_LEVELS
 from localizer.version import code_version
 
-SPEC_KEYS = ("map", "logs", "simulate", "seeds", "config", "initial", "grid", "random", "metric", "mode")
+SPEC_KEYS = ("map", "logs", "bags", "simulate", "seeds", "config", "initial", "grid", "random", "metric", "mode")
 INITIAL = ("global", "tracking")
 #: Figures of a case with ground truth (lower is better) and without (fit: higher is better).
 TRUTH_FIGURES = ("position_rmse_m", "heading_rmse_deg", "convergence_s", "ate_position_rmse_m", "ate_heading_rmse_deg")
 FIT_FIGURES = ("median_agreement", "share_agreeing", "median_residual_m")
-
-
-@dataclass(frozen=True)
-class LogInput:
-    """A CMU log replayed in a map (``ground_truth``: a TUM file of its true poses, if known)."""
-
-    map: str
-    log: str
-    ground_truth: str | None = None
-    skip_bad_lines: bool = False
-    kind = "log"
-
-    @property
-    def label(self) -> str:
-        return Path(self.log).name
-
-    @property
-    def has_truth(self) -> bool:
-        return self.ground_truth is not None
-
-
-@dataclass(frozen=True)
-class SimInput:
-    """A drive simulated in a map per case (``drive_seed`` None: the case's seed)."""
-
-    map: str
-    noise: str
-    duration: float
-    drive_seed: int | None = None
-    kidnap_at: float | None = None
-    kind = "simulate"
-    has_truth = True
-
-    @property
-    def label(self) -> str:
-        return f"sim:{self.noise}:{self.duration:g}s"
-
-
-Input = Union[LogInput, SimInput]
 
 
 @dataclass(frozen=True)
@@ -100,7 +63,7 @@ class Case:
     ----------
     index : int
         Position in the sweep.
-    input : LogInput or SimInput
+    input : LogInput, BagInput or SimInput (:mod:`localizer.experiments.sweep_inputs`)
     params : dict
         The swept values, by the spec's keys (a grouped grid key by its label).
     seed : int
@@ -180,10 +143,6 @@ def apply(config: RunConfig, changes: Mapping[str, Any]) -> RunConfig:
     return RunConfig.from_dict(values)
 
 
-def _list(value: Any) -> list[Any]:
-    return list(value) if isinstance(value, (list, tuple)) else [value]
-
-
 def _sampler(key: str, value: Any) -> Callable[[np.random.Generator], Any]:
     """A draw of ``random.KEY``."""
     kind, bounds = "range", value
@@ -207,41 +166,6 @@ def _sampler(key: str, value: Any) -> Callable[[np.random.Generator], Any]:
     )
 
 
-def _inputs(values: dict[str, Any], maps: list[str]) -> list[Input]:
-    inputs: list[Input] = []
-    logs = _list(values.get("logs") or [])
-    if not maps and (values.get("simulate") is not None or any(not isinstance(e, dict) or "map" not in e for e in logs)):
-        raise LocalizerError("a sweep needs `map:` (the map of its simulations and logs)")
-    for entry in logs:
-        entry = {"log": entry} if isinstance(entry, str) else entry
-        if not isinstance(entry, dict) or "log" not in entry or set(entry) - {"log", "map", "ground_truth", "skip_bad_lines"}:
-            raise LocalizerError(f"logs: expected a path or {{log, map, ground_truth, skip_bad_lines}}, got {entry!r}")
-        if "map" not in entry and len(maps) != 1:
-            raise LocalizerError(f"logs: {entry['log']}: name its map ({{log: ..., map: ...}}) when the spec has several")
-        if str(entry["log"]).endswith((".bag", ".mcap", ".db3")):
-            raise LocalizerError(f"logs: {entry['log']}: no reader for ROS bags here yet (CMU logs only)")
-        inputs.append(LogInput(str(entry.get("map", maps[0] if maps else "")), str(entry["log"]),
-                               None if entry.get("ground_truth") is None else str(entry["ground_truth"]),
-                               bool(entry.get("skip_bad_lines", False))))
-    simulate = values.get("simulate")
-    if simulate is not None:
-        if not isinstance(simulate, dict) or set(simulate) - {"duration", "noise", "seeds", "kidnap_at"}:
-            raise LocalizerError(f"simulate: expected {{duration, noise, seeds, kidnap_at}}, got {simulate!r}")
-        for noise in _list(simulate.get("noise", "some")):
-            if noise not in NOISE_LEVELS:
-                raise LocalizerError(f"simulate.noise: {noise!r} is not one of {', '.join(NOISE_LEVELS)}")
-        kidnap = simulate.get("kidnap_at")
-        drive_seeds = [None] if simulate.get("seeds") is None else [int(s) for s in _list(simulate["seeds"])]
-        inputs += [
-            SimInput(map, noise, float(duration), seed, None if kidnap is None else float(kidnap))
-            for map in maps for noise in _list(simulate.get("noise", "some"))
-            for duration in _list(simulate.get("duration", 60.0)) for seed in drive_seeds
-        ]  # fmt: skip
-    if not inputs:
-        raise LocalizerError("a sweep needs inputs: `logs:` and/or `simulate:`")
-    return inputs
-
-
 def parse_spec(values: Any, source: str = "spec") -> Spec:
     """Read a spec mapping (see the module docstring); ``source`` prefixes error messages.
 
@@ -256,9 +180,9 @@ def parse_spec(values: Any, source: str = "spec") -> Spec:
     if unknown:
         raise LocalizerError(f"{source}: unknown key(s) {', '.join(map(str, unknown))} (a spec has {', '.join(SPEC_KEYS)})")
     try:
-        maps = [str(m) for m in _list(values.get("map") or [])]
-        inputs = _inputs(values, maps)
-        seeds = [int(s) for s in _list(values.get("seeds", [0]))]
+        maps = [str(m) for m in as_list(values.get("map") or [])]
+        inputs = parse_inputs(values, maps)
+        seeds = [int(s) for s in as_list(values.get("seeds", [0]))]
         config = values.get("config")
         if config is None or isinstance(config, dict):
             base = apply(RunConfig(), config or {})
@@ -376,18 +300,8 @@ def expand(spec: Spec, fingerprint: Callable[[str], str]) -> list[Case]:
                     raise LocalizerError(f"{input.label}: `initial: tracking` starts at the true pose; this input has none")
                 for seed in spec.seeds:
                     config = base.with_filter(seed=seed)
-                    key = case_key(_identity(input, fingerprint, seed), config, initial, seed)
+                    key = case_key(input_identity(input, fingerprint, seed), config, initial, seed)
                     if key not in seen:  # a value listed twice is one case
                         seen.add(key)
                         cases.append(Case(len(cases), input, params, seed, initial, config, key))
     return cases
-
-
-def _identity(input: Input, fingerprint: Callable[[str], str], seed: int) -> dict[str, Any]:
-    if isinstance(input, LogInput):
-        truth = None if input.ground_truth is None else fingerprint(input.ground_truth)
-        return {"kind": "log", "map": fingerprint(input.map), "log": fingerprint(input.log), "truth": truth,
-                "skip_bad_lines": input.skip_bad_lines}
-    drive = seed if input.drive_seed is None else input.drive_seed
-    return {"kind": "simulate", "map": fingerprint(input.map), "noise": input.noise, "duration": input.duration,
-            "kidnap_at": input.kidnap_at, "drive_seed": drive}
