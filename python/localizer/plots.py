@@ -264,10 +264,57 @@ def plot_run(
         plt.close(fig)
 
 
+# The error figure's time panels, inches: their width, and the gap between them and the map.
+_ERRORS_WIDTH, _ERRORS_GAP = 6.0, 0.9
+_ERRORS_MAP_HEIGHT, _ERRORS_MAP_WIDTH = 5.0, 8.0  # the map panel's height, and its widest
+
+
+def errors_figure(map: Map | None = None) -> tuple[plt.Figure, Axes | None, Axes, Axes]:
+    """The error plot's figure: a map panel with the aspect of the map's known part (no empty
+    bands; the trajectories' legend below it) when there is a map, then the position and heading
+    panels stacked.
+
+    Returns
+    -------
+    fig, map_ax, position_ax, heading_ax
+        ``map_ax`` is None without a map; with one, the map is drawn on it (framed, equal aspect)
+        and the figure is laid out already (save it without ``tight_layout``).
+    """
+    if map is None:
+        fig = plt.figure(figsize=(9, 6), dpi=110)
+        grid = fig.add_gridspec(2, 1)
+        ax_pos = fig.add_subplot(grid[0, 0])
+        return fig, None, ax_pos, fig.add_subplot(grid[1, 0], sharex=ax_pos)
+    xmin, xmax, ymin, ymax = known_extent(map)
+    aspect = (ymax - ymin + 2 * _FRAME_MARGIN) / (xmax - xmin + 2 * _FRAME_MARGIN)
+    panel_h = _ERRORS_MAP_HEIGHT
+    panel_w = panel_h / aspect
+    if panel_w > _ERRORS_MAP_WIDTH:
+        panel_w, panel_h = _ERRORS_MAP_WIDTH, _ERRORS_MAP_WIDTH * aspect
+    columns = 2 if panel_w >= 2 * _LEGEND_COLUMN else 1
+    rows = 2 // columns
+    bottom = _BOTTOM + rows * _LEGEND_ROW
+    fig_h = max(panel_h + bottom + _TOP, 4.5)
+    fig_w = _LEFT + panel_w + _ERRORS_GAP + _ERRORS_WIDTH + _RIGHT
+    fig = plt.figure(figsize=(fig_w, fig_h), dpi=110)
+    ax_map = fig.add_axes((_LEFT / fig_w, bottom / fig_h, panel_w / fig_w, panel_h / fig_h))
+    draw_map(ax_map, map)
+    fig._legend_columns = columns  # type: ignore[attr-defined]
+    fig._legend_top = (rows * _LEGEND_ROW + 0.1) / fig_h  # type: ignore[attr-defined]
+    fig._legend_x = (_LEFT + panel_w / 2) / fig_w  # type: ignore[attr-defined]
+    x0, each = _LEFT + panel_w + _ERRORS_GAP, (fig_h - _TOP - _BOTTOM - 0.3) / 2
+    ax_head = fig.add_axes((x0 / fig_w, _BOTTOM / fig_h, _ERRORS_WIDTH / fig_w, each / fig_h))
+    ax_pos = fig.add_axes((x0 / fig_w, (_BOTTOM + each + 0.3) / fig_h, _ERRORS_WIDTH / fig_w, each / fig_h),
+                          sharex=ax_head)
+    ax_pos.tick_params(labelbottom=False)
+    return fig, ax_map, ax_pos, ax_head
+
+
 def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = None, *, title: str | None = None) -> Path:
     """Save the errors of a trajectory over time: position (m, log scale) and heading (deg).
 
-    With ``map``, a first panel shows the true and estimated trajectories on the map.
+    With ``map``, a first panel shows the true and estimated trajectories on the map, sized to
+    the map's aspect (:func:`errors_figure`).
 
     Parameters
     ----------
@@ -285,19 +332,15 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
     path = Path(path)
     t = evaluation.times - evaluation.times[0]
     converged = evaluation.convergence_time
-    panels = 3 if map is not None else 2
-    fig = plt.figure(figsize=(14 if map is not None else 9, 6), dpi=110)
-    grid = fig.add_gridspec(2, panels - 1 if map is not None else 1, width_ratios=[1.4, 1] if map is not None else None)
+    fig, ax_map, ax_pos, ax_head = errors_figure(map)
     try:
-        if map is not None:
-            ax = fig.add_subplot(grid[:, 0])
-            draw_map(ax, map)
-            ax.plot(evaluation.truth[:, 0], evaluation.truth[:, 1], "-", color="tab:green", lw=4, alpha=0.4, label="ground truth")
-            ax.plot(evaluation.estimate[:, 0], evaluation.estimate[:, 1], "-", color="tab:red", lw=0.8, label="estimate")
-            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, frameon=False)  # below, off the map
-        column = 1 if map is not None else 0
-        ax_pos = fig.add_subplot(grid[0, column])
-        ax_head = fig.add_subplot(grid[1, column], sharex=ax_pos)
+        if ax_map is not None:
+            ax_map.plot(evaluation.truth[:, 0], evaluation.truth[:, 1], "-", color="tab:green", lw=4, alpha=0.4,
+                        label="ground truth")
+            ax_map.plot(evaluation.estimate[:, 0], evaluation.estimate[:, 1], "-", color="tab:red", lw=0.8, label="estimate")
+            handles, labels = ax_map.get_legend_handles_labels()
+            fig.legend(handles, labels, loc="upper center", ncol=fig._legend_columns, frameon=False,  # type: ignore[attr-defined]
+                       bbox_to_anchor=(fig._legend_x, fig._legend_top))  # type: ignore[attr-defined]
         ax_pos.semilogy(t, np.maximum(evaluation.position_error, 1e-4), color="tab:blue", lw=1)
         ax_pos.axhline(evaluation.convergence_threshold, color="grey", ls=":", label=f"{evaluation.convergence_threshold} m")
         ax_pos.set_ylabel("position error (m)")
@@ -312,7 +355,7 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
         ax_pos.legend(loc="upper right")
         if title:
             fig.suptitle(title)
-        return _save(fig, path)
+        return _save(fig, path, layout=ax_map is None)
     finally:
         plt.close(fig)
 

@@ -122,3 +122,48 @@ def test_every_marker_is_in_the_legend(tmp_path: Path) -> None:
         plt_module.close("all")
     assert set(captured["labels"]) == {"particles (darker: heavier)", "ground truth", "estimate before convergence",
                                        "estimate", "estimate while lost", "final estimate"}
+
+
+@pytest.mark.parametrize("size, origin", [((50, 200), (0.0, 0.0, 0.0)), ((200, 50), (3.0, -1.0, 0.0)),
+                                          ((120, 90), (1.0, 2.0, 0.5))])
+def test_the_error_picture_has_a_map_panel_of_the_map_aspect_and_the_paths_on_it(tmp_path: Path, size, origin) -> None:
+    from localizer.eval.evaluate import evaluate
+    from localizer.plots import _FRAME_MARGIN, errors_figure, plot_errors
+
+    h, w = size
+    occupied = np.zeros(size, dtype=bool)
+    occupied[[0, -1], :] = True
+    occupied[:, [0, -1]] = True
+    unknown = np.zeros(size, dtype=bool)
+    unknown[:, : w // 4] = True  # a quarter of the grid unknown: the panel frames the known part only
+    occupied[:, : w // 4] = False
+    map = Map.from_occupancy(occupied, 0.1, origin, unknown=unknown)
+    uv = np.column_stack([np.linspace(w * 0.3, w * 0.9, 60), np.linspace(h * 0.1, h * 0.9, 60)])
+    xy = map.cell_to_world(uv)
+    times = np.arange(60) * 0.1
+    truth = np.column_stack([xy, np.zeros(60)])
+    estimate = truth + [0.05, 0.0, 0.01]
+    path = plot_errors(tmp_path / "errors.png", evaluate(times, truth, times, estimate), map, title="t")
+    image = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    fig, ax, ax_pos, ax_head = errors_figure(map)  # the same layout, rebuilt
+    try:
+        fig.canvas.draw()
+        box = ax.get_window_extent()
+        xmin, xmax, ymin, ymax = known_extent(map)
+        assert ax.get_xlim() == pytest.approx((xmin - _FRAME_MARGIN, xmax + _FRAME_MARGIN))
+        assert ax.get_ylim() == pytest.approx((ymin - _FRAME_MARGIN, ymax + _FRAME_MARGIN))
+        data_aspect = (ymax - ymin + 2 * _FRAME_MARGIN) / (xmax - xmin + 2 * _FRAME_MARGIN)
+        assert box.height / box.width == pytest.approx(data_aspect, rel=0.02)
+        # The panel was laid out at that aspect: equal aspect did not have to shrink it (no bands).
+        assert ax.get_position().bounds == pytest.approx(ax.get_position(original=True).bounds, rel=1e-3)
+        assert box.x1 < ax_pos.get_window_extent().x0 and box.x1 < ax_head.get_window_extent().x0
+        assert np.allclose(image.shape[:2], (fig.bbox.height, fig.bbox.width), atol=1)
+        red = (image[..., 0] > image[..., 1] + 60) & (image[..., 0] > image[..., 2] + 60)  # over the green too
+        for x, y in xy[5:55:10]:  # the estimate where its poses are
+            px, py = ax.transData.transform((x + 0.05, y))
+            row, col = int(round(image.shape[0] - py)), int(round(px))
+            assert red[row - 3: row + 4, col - 3: col + 4].any(), (x, y)
+        below = image[int(image.shape[0] - box.y0) + 35:, : int(box.x1)]
+        assert (below.sum(axis=2) < 600).any()  # the legend, under the map panel
+    finally:
+        plt.close(fig)
