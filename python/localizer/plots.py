@@ -265,7 +265,7 @@ def plot_run(
 
 
 # The error figure's time panels, inches: their width, and the gap between them and the map.
-_ERRORS_WIDTH, _ERRORS_GAP = 6.0, 0.9
+_ERRORS_WIDTH, _ERRORS_GAP, _ERRORS_MIN_HEIGHT = 6.0, 1.2, 5.5
 _ERRORS_MAP_HEIGHT, _ERRORS_MAP_WIDTH = 5.0, 8.0  # the map panel's height, and its widest
 
 
@@ -293,14 +293,16 @@ def errors_figure(map: Map | None = None) -> tuple[plt.Figure, Axes | None, Axes
         panel_w, panel_h = _ERRORS_MAP_WIDTH, _ERRORS_MAP_WIDTH * aspect
     columns = 2 if panel_w >= 2 * _LEGEND_COLUMN else 1
     rows = 2 // columns
-    bottom = _BOTTOM + rows * _LEGEND_ROW
-    fig_h = max(panel_h + bottom + _TOP, 4.5)
+    needed = panel_h + _BOTTOM + rows * _LEGEND_ROW + _TOP
+    fig_h = max(needed, _ERRORS_MIN_HEIGHT)  # the time panels need some height; a flat map is centred
+    raise_by = (fig_h - needed) / 2
+    bottom = raise_by + _BOTTOM + rows * _LEGEND_ROW
     fig_w = _LEFT + panel_w + _ERRORS_GAP + _ERRORS_WIDTH + _RIGHT
     fig = plt.figure(figsize=(fig_w, fig_h), dpi=110)
     ax_map = fig.add_axes((_LEFT / fig_w, bottom / fig_h, panel_w / fig_w, panel_h / fig_h))
     draw_map(ax_map, map)
     fig._legend_columns = columns  # type: ignore[attr-defined]
-    fig._legend_top = (rows * _LEGEND_ROW + 0.1) / fig_h  # type: ignore[attr-defined]
+    fig._legend_top = (raise_by + rows * _LEGEND_ROW + 0.1) / fig_h  # type: ignore[attr-defined]
     fig._legend_x = (_LEFT + panel_w / 2) / fig_w  # type: ignore[attr-defined]
     x0, each = _LEFT + panel_w + _ERRORS_GAP, (fig_h - _TOP - _BOTTOM - 0.3) / 2
     ax_head = fig.add_axes((x0 / fig_w, _BOTTOM / fig_h, _ERRORS_WIDTH / fig_w, each / fig_h))
