@@ -28,6 +28,7 @@ struct Job {
   const std::function<void(std::size_t, std::size_t)>* body;
   std::size_t n, chunk;
   std::atomic<std::size_t> next{0};
+  std::atomic<long> seats{0};  // pool workers that may still join
   std::exception_ptr error;  // the first exception thrown; the others stop taking chunks
   std::mutex error_mutex;
 
@@ -60,7 +61,9 @@ bool start_thread(F&& f, bool detach, std::vector<std::thread>* joinable = nullp
   }
 }
 
-/// Spins until done() or about `micros` have passed; true if done.
+/// Spins until done() or about `micros` have passed; true if done. Between rounds of pauses it
+/// yields: on a machine with more runnable threads than cores, the thread it waits for may be
+/// the one its spinning keeps off the core (at no cost when a core is idle).
 template <class Done>
 bool spin_until(Done&& done, int micros) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::microseconds(micros);
@@ -70,70 +73,73 @@ bool spin_until(Done&& done, int micros) {
       __builtin_ia32_pause();
     }
     if (std::chrono::steady_clock::now() > end) return false;
+    std::this_thread::yield();
   }
 }
 
 /// Worker threads kept between calls: starting and joining a thread per call cost ~60 us, a
 /// tenth of a 1000 x 100 sensor-model call, and waking a sleeping one ~15 us. So, as OpenMP
 /// runtimes do, a worker spins a little (kSpinMicros) after a job before it sleeps, and the
-/// caller spins a little waiting for the workers. One job at a time: its caller holds `busy`.
+/// caller spins a little waiting for the workers. A worker joins a job when it wakes; once the
+/// caller has run out of chunks it closes the job, and waits only for the workers that joined:
+/// one that wakes late (a busy machine, a call shorter than a wake-up) costs the call nothing.
+/// Joining and closing are two sequentially consistent atomics each side (a worker counts
+/// itself active, then reads the job; the caller clears the job, then reads the count), so
+/// the caller never takes the mutex that a waking worker holds. One job at a time: its caller
+/// holds `busy`.
 class Pool {
  public:
   std::mutex busy;
 
   /// Runs `job` on the calling thread and up to `helpers` workers (as many as the system lets
-  /// it start); returns when all have finished.
+  /// it start and as wake up before the chunks run out); returns when all have finished.
   void run(Job& job, std::size_t helpers) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       while (workers_ < helpers) {
-        const std::size_t index = workers_;
-        if (!start_thread([this, index] { serve(index); }, true)) break;
+        if (!start_thread([this] { serve(); }, true)) break;
         ++workers_;
       }
-      helpers = std::min(helpers, workers_);
+      job.seats = long(std::min(helpers, workers_));
       job_ = &job;
-      wanted_ = helpers;
-      pending_ = helpers;
       ++generation_;
     }
     wake_.notify_all();
     job.work();
-    if (spin_until([&] { return pending_ == 0; }, kSpinMicros)) return;
+    job_ = nullptr;  // closed: from here on no worker joins
+    if (spin_until([&] { return active_ == 0; }, kSpinMicros)) return;
     std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [&] { return pending_ == 0; });
+    done_.wait(lock, [&] { return active_ == 0; });
   }
 
  private:
   static constexpr int kSpinMicros = 50;
 
-  void serve(std::size_t index) {
+  void serve() {
     in_worker = true;
     std::uint64_t seen = 0;
     for (;;) {
       spin_until([&] { return generation_ != seen; }, kSpinMicros);
-      Job* job;
       {
         std::unique_lock<std::mutex> lock(mutex_);
         wake_.wait(lock, [&] { return generation_ != seen; });
         seen = generation_;
-        if (index >= wanted_) continue;
-        job = job_;
       }
-      job->work();
-      if (--pending_ == 0) {
+      ++active_;  // before reading the job: its caller waits for this worker if it sees it
+      Job* job = job_;
+      if (job && job->seats.fetch_sub(1) > 0) job->work();
+      if (--active_ == 0) {
         std::lock_guard<std::mutex> lock(mutex_);  // so that a caller about to sleep hears it
         done_.notify_one();
       }
     }
   }
 
-  std::mutex mutex_;  // guards job_ and wanted_, and orders the sleeps and wake-ups
+  std::mutex mutex_;  // orders the sleeps and wake-ups
   std::condition_variable wake_, done_;
   std::size_t workers_ = 0;  // started, detached: the pool lives until the process ends
-  Job* job_ = nullptr;
-  std::size_t wanted_ = 0;                  // workers the job asked for
-  std::atomic<std::size_t> pending_{0};     // of those, the ones not finished
+  std::atomic<Job*> job_{nullptr};            // the open job, null once its caller closed it
+  std::atomic<std::size_t> active_{0};        // workers inside a job (joined or deciding to)
   std::atomic<std::uint64_t> generation_{0};  // jobs started
 };
 

@@ -11,7 +11,9 @@ uniform headings -- it times, in round-robin so that drift hits all alike:
 - ``rangelib.GiantLUT(grid, max_range, theta_bins).eval_sensor_model`` with a
   ``rangelib.SensorTable`` made once (a random 201 x 201 table, as ``rangelib.bench``);
 
-at each thread count, both filling one preallocated ``out``, and prints medians (ms, ns per beam, Mbeams/s) and the ratios. With
+at each thread count, both filling one preallocated ``out``, and prints medians (ms, ns per beam, Mbeams/s) and the ratios;
+and the likelihood field with no beam (the call's fixed and per-pose costs: the thread pool's
+wake-up, the poses' frames) as a share of its full call. With
 ``--beluga DEST/lf_bench`` (built by ``../shared/tools/beluga/build.sh DEST``) it also times
 Beluga's ``LikelihoodFieldModel`` on one thread on the same grid (occupied / free / unknown),
 poses (in the grid frame) and scan endpoints, in the same run.
@@ -134,6 +136,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 poses, angles, scan, **LF_PARAMS, range_max=args.max_range + 1.0, threads=t, out=out)
             calls[f"GLT {t}"] = lambda t=t: glt.eval_sensor_model(
                 poses, angles, scan, table, metres_per_cell=mpc, log=True, threads=t, out=out)
+            calls[f"LF-0-beams {t}"] = lambda t=t: lf.eval_sensor_model(
+                poses, angles[:0], scan[:0], **LF_PARAMS, range_max=args.max_range + 1.0, threads=t, out=out)
         one_thread = {name for name in calls if name.endswith(" 1")} if args.cpu_clock else set()
         seconds = round_robin(calls, args.runs, one_thread)
         if args.beluga:
@@ -141,6 +145,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, s in seconds.items():
             kernel, t = name.split()
             lf_s = seconds[f"LF {t}"] if f"LF {t}" in seconds else seconds["LF 1"]
+            if kernel == "LF-0-beams":
+                print(f"| {cloud} | {kernel} | {t} | {s * 1e3:.3f} | - | - | {s / lf_s:.0%} of LF's call |")
+                continue
             ratio = "" if kernel == "LF" else f"{s / lf_s:.2f}x"
             print(f"| {cloud} | {kernel} | {t} | {s * 1e3:.3f} | {s / (n * k) * 1e9:.2f} | {n * k / s / 1e6:.0f} | {ratio} |")
     return 0
