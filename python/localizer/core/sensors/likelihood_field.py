@@ -4,7 +4,8 @@ Each beam's endpoint, seen from the particle, is scored by its distance ``d`` to
 occupied cell: ``p = z_hit N(d; 0, sigma_hit) + z_rand / range_max``, ``d`` capped at
 ``max_dist``; readings at or beyond the range cap are skipped. No ray is cast: rangelib's
 :class:`rangelib.LikelihoodField` stores the exact (Euclidean) distance field and evaluates the
-scan in one fused, threaded pass. The obstacles are those rays stop at (``Map.grid``: occupied
+scan in one fused, threaded pass, through each cell's ``log p`` quantized to 65536 levels (off
+by at most 1/131070 of the span from ``log p(0)`` to ``log p(max_dist)`` per beam). The obstacles are those rays stop at (``Map.grid``: occupied
 cells, and unknown ones when the map's unknown cells block, its default), so that the field
 and the beam model see one world; and the distance is to their contour, the obstacle cells
 that touch a cell rays cross (or the world outside the grid), not to any obstacle cell: an
