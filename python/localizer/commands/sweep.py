@@ -25,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "sweep",
         help="run many replays (parameters x inputs x seeds) on Ray or local processes",
-        description="Run every case of a sweep spec (a map, logs or simulated drives, seeds, a parameter "
+        description="Run every case of a sweep spec (a map, CMU logs, ROS bags or simulated drives, seeds, a parameter "
         "grid and random draws) as its own task: on a local Ray instance by default, on a Ray cluster with "
         "--address. Results go to DIR/results.csv, summary.png and best.yaml; a rerun into the same DIR "
         "skips the cases already finished.",
