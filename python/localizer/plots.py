@@ -153,7 +153,7 @@ def legend_below(fig: plt.Figure, ax: Axes, extra: list | None = None) -> None:
         labels.append(handle.get_label())
     if handles:
         fig.legend(handles, labels, loc="upper center", ncol=getattr(fig, "_legend_columns", 3), frameon=False,
-                   markerscale=3.0, bbox_to_anchor=(0.5, getattr(fig, "_legend_top", 0.1)))
+                   markerscale=3.0, bbox_to_anchor=(getattr(fig, "_legend_x", 0.5), getattr(fig, "_legend_top", 0.1)))
 
 
 def _pose_handle(colour: str, label: str) -> Line2D:
@@ -337,12 +337,10 @@ def plot_errors(path: str | Path, evaluation: "Evaluation", map: Map | None = No
     fig, ax_map, ax_pos, ax_head = errors_figure(map)
     try:
         if ax_map is not None:
-            ax_map.plot(evaluation.truth[:, 0], evaluation.truth[:, 1], "-", color="tab:green", lw=4, alpha=0.4,
-                        label="ground truth")
-            ax_map.plot(evaluation.estimate[:, 0], evaluation.estimate[:, 1], "-", color="tab:red", lw=0.8, label="estimate")
-            handles, labels = ax_map.get_legend_handles_labels()
-            fig.legend(handles, labels, loc="upper center", ncol=fig._legend_columns, frameon=False,  # type: ignore[attr-defined]
-                       bbox_to_anchor=(fig._legend_x, fig._legend_top))  # type: ignore[attr-defined]
+            truth, estimate = evaluation.truth, evaluation.estimate
+            ax_map.plot(truth[:, 0], truth[:, 1], "-", color="tab:green", lw=4, alpha=0.4, label="ground truth")
+            ax_map.plot(estimate[:, 0], estimate[:, 1], "-", color="tab:red", lw=0.8, label="estimate")
+            legend_below(fig, ax_map)
         ax_pos.semilogy(t, np.maximum(evaluation.position_error, 1e-4), color="tab:blue", lw=1)
         ax_pos.axhline(evaluation.convergence_threshold, color="grey", ls=":", label=f"{evaluation.convergence_threshold} m")
         ax_pos.set_ylabel("position error (m)")

@@ -188,8 +188,10 @@ class Inputs:
         inputs = cls()
         for input in spec.inputs:
             if input.map not in inputs.maps:
-                topic = getattr(input, "map_topic", None)
-                inputs.maps[input.map] = load_map(input.map) if topic is None else read_map_topic(input.bag, topic)
+                if isinstance(input, BagInput) and input.map_topic is not None:
+                    inputs.maps[input.map] = read_map_topic(input.bag, input.map_topic)
+                else:
+                    inputs.maps[input.map] = load_map(input.map)
                 inputs.digests[input.map] = map_digest(inputs.maps[input.map])
             if isinstance(input, (LogInput, BagInput)):
                 source = input.log if isinstance(input, LogInput) else input.bag

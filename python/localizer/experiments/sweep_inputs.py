@@ -117,7 +117,8 @@ def _log_inputs(entries: list[Any], maps: list[str]) -> list[Input]:
     inputs: list[Input] = []
     for entry in entries:
         entry = {"log": entry} if isinstance(entry, str) else entry
-        if not isinstance(entry, dict) or "log" not in entry or set(entry) - {"log", "map", "ground_truth", "skip_bad_lines"}:
+        if not isinstance(entry, dict) or "log" not in entry or set(entry) - {"log", "map", "ground_truth",
+                                                                               "skip_bad_lines"}:
             raise LocalizerError(f"logs: expected a path or {{log, map, ground_truth, skip_bad_lines}}, got {entry!r}")
         if str(entry["log"]).rstrip("/").endswith(BAG_SUFFIXES) or Path(str(entry["log"])).is_dir():
             raise LocalizerError(f"logs: {entry['log']} is a ROS bag: list it under `bags:`")
@@ -143,7 +144,8 @@ def _bag_inputs(entries: list[Any], maps: list[str]) -> list[Input]:
             if not isinstance(pose, (list, tuple)) or len(pose) != 3:
                 raise LocalizerError(f"bags: {bag}: laser_pose is [x, y, yaw], got {pose!r}")
             pose = tuple(float(v) for v in pose)
-        text = {k: None if entry.get(k) is None else str(entry[k]) for k in ("ground_truth", "scan_topic", "odom_topic", "base_frame")}
+        text = {k: None if entry.get(k) is None else str(entry[k])
+                for k in ("ground_truth", "scan_topic", "odom_topic", "base_frame")}
         inputs.append(BagInput(map, bag, text["ground_truth"], None if topic is None else str(topic), text["scan_topic"],
                                text["odom_topic"], str(entry.get("odom_frame", "odom")), text["base_frame"], pose))
     return inputs
