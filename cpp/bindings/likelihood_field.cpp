@@ -69,7 +69,7 @@ Each beam's log term is taken to the nearest of 65536 evenly spaced levels from 
 range_max 20 m), and ``squash * log L`` by ``squash`` times that per used beam; ``p`` is floored
 at 2.2e-308 (the smallest normal double). The levels are added as integers, so the result is
 the same whatever the thread count or vector path. The field of levels is made on the first
-call with a new ``sigma_hit``, ``z_hit``, ``z_rand`` or ``range_max`` (a few ms on a
+call with a new ``sigma_hit``, ``z_hit``, ``z_rand`` or ``range_max`` (about 1 ms on a
 1300 x 1300 grid) and kept.
 
 Beams whose range is NaN (dropped), infinite, negative or at least ``range_max`` (AMCL skips

@@ -210,7 +210,7 @@ std::shared_ptr<const LikelihoodField::LogField> LikelihoodField::log_field_for(
     std::lock_guard<std::mutex> lock(cache_->mutex);
     if (cache_->field && same()) return cache_->field;
   }
-  // Built unlocked (a few ms on a 1300 x 1300 grid): other callers need not wait for it.
+  // Built unlocked (about 1 ms on a 1300 x 1300 grid): other callers need not wait for it.
   const std::vector<double> table = log_likelihoods(p);
   auto made = std::make_shared<LogField>();
   const auto [lo, hi] = std::minmax_element(table.begin(), table.end());
