@@ -79,7 +79,10 @@ inline void weigh_block_avx512(const FieldLookup& f, const LaserBlock& b, std::s
         // about the plain ones' undefined source operand.
         index[g] = ring(_mm512_maskz_cvttpd_epi32(0xFF, gx), _mm512_maskz_cvttpd_epi32(0xFF, gy));
       }
-      const __m512i both = _mm512_inserti64x4(_mm512_castsi256_si512(index[0]), index[1], 1);
+      // The masked inserts (all lanes kept): GCC 12 warns about the plain one's undefined source.
+      const __m512i zero = _mm512_setzero_si512();
+      const __m512i low = _mm512_mask_inserti64x4(zero, 0xFF, zero, index[0], 0);
+      const __m512i both = _mm512_mask_inserti64x4(low, 0xFF, low, index[1], 1);
       // 32-bit words at 2-byte steps (uint16 has no gather), the high half dropped.
       const __m512i words = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), 0xFFFF, both,
                                                         f.field, 2);
