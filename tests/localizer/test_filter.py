@@ -101,7 +101,12 @@ def test_update_normalizes_and_resamples(rooms):
     scan = pf.sensor_model.caster.calc_range_repeat_angles(np.array([[3.0, 1.0, 0.5]]), angles)[0]
     pf.update(scan, angles, laser_pose=CENTRE)
     assert pf.weights.sum() == pytest.approx(1.0) and np.all(pf.weights >= 0)
-    assert 1.0 <= pf.ess < 2000 and pf.resamples == 0  # threshold 0: never resample
+    assert pf.resamples == 0  # threshold 0: never resample
+    # The ESS of the weights the update left (no resampling since), 1 / sum(w^2) by definition ...
+    assert pf.ess == pytest.approx(1.0 / np.sum(pf.weights**2), rel=1e-9)
+    # ... and clearly below N (what an update that changed no weight leaves): the scan, cast from
+    # the cloud's centre, tells its particles apart even through the beam model's squash.
+    assert pf.ess < 0.9 * 2000
     carried = pf.weights.copy()
     pf.update(scan, angles, laser_pose=CENTRE)  # weights carry over: the second update sharpens them
     assert effective(pf.weights) < effective(carried)

@@ -77,7 +77,7 @@ def _run_picture(tmp_path: Path, size: tuple[int, int]) -> tuple[Map, np.ndarray
 
 @pytest.mark.parametrize("size", [(50, 200), (200, 50), (100, 100)])
 def test_the_run_picture_has_the_map_aspect_and_the_path_where_its_poses_are(tmp_path: Path, size) -> None:
-    from localizer.plots import _FRAME_MARGIN, map_figure
+    from localizer.plots import map_figure
 
     map, trajectory, path = _run_picture(tmp_path, size)
     image = np.asarray(Image.open(path).convert("RGB")).astype(int)
@@ -87,8 +87,10 @@ def test_the_run_picture_has_the_map_aspect_and_the_path_where_its_poses_are(tmp
         fig.canvas.draw()
         box = ax.get_window_extent()
         xmin, xmax, ymin, ymax = known_extent(map)
-        data_aspect = (ymax - ymin + 2 * _FRAME_MARGIN) / (xmax - xmin + 2 * _FRAME_MARGIN)
-        assert box.height / box.width == pytest.approx(data_aspect, rel=0.02)  # no empty bands
+        (left, right), (bottom, top) = ax.get_xlim(), ax.get_ylim()
+        assert left < xmin and right > xmax and bottom < ymin and top > ymax  # the whole known map shows
+        # Equal scales on both axes and no empty bands: the panel has the shape of its data limits.
+        assert box.height / box.width == pytest.approx((top - bottom) / (right - left), rel=0.02)
         assert np.allclose(image.shape[:2], (fig.bbox.height, fig.bbox.width), atol=1)
         # The legend is below the map panel: the band under the panel holds drawn (non-white) text.
         below = image[int(image.shape[0] - box.y0) + 40:, :]

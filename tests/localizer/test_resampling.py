@@ -113,9 +113,10 @@ def test_unnormalized_rounding_never_overflows():
 @pytest.mark.parametrize("name", sorted(RESAMPLERS))
 def test_any_positive_scale_of_the_weights_draws_the_same(name):
     weights = np.random.default_rng(15).random(200)
+    normalized = resampler(name)(weights / weights.sum(), 500, np.random.default_rng(3))
     for scale in (1e-300, 1.0 / weights.sum(), 7.0, 1e300):
         draw = resampler(name)(weights * scale, 500, np.random.default_rng(3))
-        assert draw.shape == (500,) and draw.min() >= 0 and draw.max() < 200
+        np.testing.assert_array_equal(draw, normalized)  # the same indices, not only valid ones
     counts = np.bincount(resampler(name)(weights * 1e6, 100_000, np.random.default_rng(4)), minlength=200)
     np.testing.assert_allclose(counts / 100_000, weights / weights.sum(), atol=0.003)
 

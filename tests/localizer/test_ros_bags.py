@@ -13,7 +13,7 @@ from localizer.core.config import FilterConfig
 from localizer.core.grid_map import Map
 from localizer.errors import LocalizerError
 from localizer.eval.evaluate import evaluate
-from localizer.experiments.sim_table import SIM_FILTER, THRESHOLDS, laser_range_filter
+from localizer.experiments.sim_table import SIM_FILTER, laser_range_filter
 from localizer.io.bag_writer import BagWriter
 from localizer.io.records import LaserLayout, Odometry, Scan
 from localizer.io.ros_bag import BagReader, read_map_topic
@@ -54,7 +54,9 @@ def localize(map: Map, sim: Simulation, log: Path, out: Path, seed: int = 1) -> 
 
 
 def assert_within_table_bounds(metrics: dict) -> None:
-    position, heading = THRESHOLDS["some"]
+    # Issue 6's target for "some" noise (the level of these drives): position RMSE under 5 cm and
+    # heading RMSE under 1 degree after convergence; the test's own copy, not the package's table.
+    position, heading = 0.05, 1.0
     after = metrics["after_convergence"]
     assert metrics["convergence"]["converged"]
     assert after["ate_position_m"]["rmse"] < position

@@ -54,7 +54,14 @@ def test_linear_table_matches_reference(args):
 
 
 def test_defaults_are_the_mit_table():
-    np.testing.assert_array_equal(beam_model_table(), beam_model_table(201, 8.0, 0.74, 0.07, 0.07, 0.12, "linear"))
+    # The MIT RSS lab's table: 201 cells, sigma 8 cells, weights 0.74 / 0.07 / 0.07 / 0.12, linear short.
+    np.testing.assert_allclose(beam_model_table(), reference_table(201, 8.0, 0.74, 0.07, 0.07, 0.12), rtol=0, atol=1e-12)
+
+
+def test_every_mixture_weight_weighs_its_own_component():
+    # Unequal short and max weights: a table that swapped two components would not match.
+    args = (41, 2.0, 0.4, 0.3, 0.2, 0.1)
+    np.testing.assert_allclose(beam_model_table(*args), reference_table(*args), rtol=0, atol=1e-12)
 
 
 def test_exponential_short_model_matches_reference():

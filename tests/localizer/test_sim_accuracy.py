@@ -9,13 +9,18 @@ from __future__ import annotations
 
 import pytest
 
-from localizer.experiments.sim_table import MAPS, THRESHOLDS, run_case
+from localizer.experiments.sim_table import MAPS, run_case
 from localizer.core.grid_map import Map
 from localizer.io.maps import load_map
 
 from shared_data import DATA
 
 pytestmark = pytest.mark.slow
+
+# Issue 6's requirement, stated here so that loosening the package's table cannot loosen the test:
+# noise level -> (position RMSE m, heading RMSE deg) after convergence, "under 5 cm and 1 degree
+# for none and some, under 10 cm / 2 degrees for more".
+TARGETS = {"none": (0.05, 1.0), "some": (0.05, 1.0), "more": (0.10, 2.0)}
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +42,7 @@ def test_error_after_convergence_meets_the_target(maps, tmp_path, map_name, nois
     if map_name not in maps:
         maps[map_name] = load_map(DATA / MAPS[map_name])
     row = run_case(maps[map_name], map_name, noise, seed, mode, duration=duration, workdir=tmp_path)
-    position, heading = THRESHOLDS[noise]
+    position, heading = TARGETS[noise]
     assert row.converged
     assert row.position_rmse_m < position
     assert row.heading_rmse_deg < heading

@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from localizer.experiments.parallel import cached_map
+from localizer.io.maps import load_map
 from localizer.experiments.sim_table import MAPS, simulate_and_localize
 
 MODELS = ("beam", "likelihood_field", "likelihood_field_prob")
@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--squash", type=float, default=1 / 2.2, help="the likelihood fields' squash (the beam model's is 1/2.2)")
     args = parser.parse_args(argv)
-    map = cached_map(str(args.data / MAPS[args.map]))
+    map = load_map(args.data / MAPS[args.map])
     print("| obstacles | sensor model | position RMSE per seed (cm) | mean (cm) | converged |")
     print("|---|---|---|---|---|")
     for obstacles in args.obstacles:
