@@ -134,3 +134,24 @@ def test_the_sensor_model_flag_selects_the_model(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["sensor_model"] == "likelihood_field" and summary["parameters"]["sensor_model"] == "likelihood_field"
     assert np.hypot(*(np.array(summary["final_estimate"]["pose"][:2]) - truth[-1, :2])) < 0.15
+
+
+def test_an_endpoint_in_unknown_space_is_far_only_with_unknown_is_far():
+    """Non-blocking unknown cells next to a wall: by its distance (AMCL) or max_dist away."""
+    occupied = np.zeros((40, 100), bool)
+    occupied[:, 60] = True  # a wall at x = 3.0-3.05
+    unknown = np.zeros_like(occupied)
+    unknown[:, 50:60] = True  # the 0.5 m before it unknown
+    map = Map.from_occupancy(occupied, 0.05, unknown=unknown, unknown_blocks=False)
+    pose, angles = np.array([[1.0, 1.0, 0.0]]), np.zeros(1)
+    ranges = np.array([1.91])  # the endpoint at x = 2.91 (cell 58), 0.1 m before the wall, in unknown space
+    near = model(map, 10.0).log_weights(pose, ranges, angles, np.zeros(3))[0]
+    far = model(map, 10.0, unknown_is_far=True).log_weights(pose, ranges, angles, np.zeros(3))[0]
+    p = LikelihoodFieldParams()
+
+    def log_p(d: float) -> float:
+        return float(np.log(p.z_hit * np.exp(-0.5 * (d / p.sigma_hit) ** 2) / (np.sqrt(2 * np.pi) * p.sigma_hit) + p.z_rand / 10.0))
+
+    # The endpoint's cell (centre x 2.925) is 0.1 m from the wall's (centre 3.025).
+    assert near == pytest.approx(log_p(0.1), abs=1e-6)
+    assert far == pytest.approx(log_p(p.max_dist), abs=1e-6)

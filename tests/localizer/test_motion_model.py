@@ -99,3 +99,18 @@ def test_seeded_generator_reproduces():
     a = sample_motion(poses, [1.0, 0.0, 0.0], noise, np.random.default_rng(7))
     b = sample_motion(poses, [1.0, 0.0, 0.0], noise, np.random.default_rng(7))
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_reversing_to_either_side_is_reversing(side):
+    """Backing up half a metre with 5 cm of drift to the left or the right: one small turn, a
+    negative translation, the turn back (not two turns of nearly pi each)."""
+    noise = OdometryNoise(0.05, 0.05, 0.05, 0.01)
+    delta = np.array([-0.5, 0.05 * side, 0.0])
+    back = noise.sample(delta, 50_000, np.random.default_rng(5))
+    rot1 = np.arctan(0.05 / 0.5)  # the heading change towards the direction of travel, magnitude
+    trans = np.hypot(0.5, 0.05)
+    # The heading is rot1_hat + rot2_hat: two independent draws of variance alpha1 rot^2 + alpha2 trans^2.
+    expected = np.sqrt(2 * (0.05 * rot1**2 + 0.05 * trans**2))
+    assert back[:, 2].std() == pytest.approx(expected, rel=0.02)
+    np.testing.assert_allclose(back.mean(axis=0), delta, atol=5e-3)

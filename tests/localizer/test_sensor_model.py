@@ -176,3 +176,37 @@ def test_truth_scores_best(box_map):
     behind = np.vstack([others, truth - [0.3 * np.cos(0.3), 0.3 * np.sin(0.3), 0.0]])
     shifted = model.log_weights(behind, observed, beam_angles, np.array([0.3, 0.0, 0.0]))
     assert np.argmax(shifted) == len(behind) - 1
+
+
+def test_the_model_tabulates_its_own_parameters(box_map):
+    # Every mixture weight distinct, the exponential short model: each parameter reaches the table
+    # in its own place (reference: the scipy table above).
+    params = dict(table_width=61, sigma_hit=2.5, alpha_hit=0.5, alpha_short=0.25, alpha_max=0.15, alpha_rand=0.1,
+                  short_model="exponential", lambda_short=0.2, metres_per_cell=0.1)
+    model = beam_model(box_map, 6.0, **params)
+    np.testing.assert_allclose(model.table, reference_table(61, 2.5, 0.5, 0.25, 0.15, 0.1, "exponential", 0.2), atol=1e-12)
+
+
+def test_the_table_reaches_the_max_range_when_a_max_reading_rounds_into_its_last_cell(box_map):
+    # 11 cells of 1 m reach 10 m: a reading of 10.4 m rounds to cell 10 (z_max), one of 10.6 m to
+    # cell 11, off the table.
+    assert beam_model(box_map, 10.4, table_width=11, metres_per_cell=1.0).table.shape == (11, 11)
+    with pytest.raises(LocalizerError, match="beam table reaches 10 m"):
+        beam_model(box_map, 10.6, table_width=11, metres_per_cell=1.0)
+
+
+@pytest.mark.parametrize("bad", [{"sigma_hit": 0.0}, {"table_width": 1}, {"lambda_short": 0.0}, {"squash": 0.0},
+                                 {"metres_per_cell": -0.1}, {"alpha_hit": -0.1}, {"short_model": "cubic"},
+                                 {"alpha_hit": 0.0, "alpha_short": 0.0, "alpha_max": 0.0, "alpha_rand": 0.0}])
+def test_bad_beam_parameters_are_refused_when_configured(bad):
+    # Refused by the parameters themselves, before any table is built: the message names the key.
+    with pytest.raises(LocalizerError, match=next(iter(bad)).split("_")[0]):
+        BeamParams(**bad)
+
+
+def test_the_range_cap_is_the_override_or_the_lasers():
+    assert ScanParams(max_range=20.0).range_cap(81.83) == 20.0  # AMCL's laser_max_range
+    assert ScanParams().range_cap(81.83) == 81.83  # 0: the laser's own
+    for bad in (np.inf, 0.0, np.nan):
+        with pytest.raises(LocalizerError, match="range_max must be finite"):
+            ScanParams().range_cap(bad)
