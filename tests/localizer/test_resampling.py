@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from localizer.errors import LocalizerError
-from localizer.core.resampling import RESAMPLERS, draw_counts, effective_sample_size, resampler, should_resample
+from localizer.core.resampling import RESAMPLERS, draw_counts, effective_sample_size, kld_count, resampler, should_resample
 
 WEIGHTS = np.array([0.3, 0.05, 0.0, 0.15, 0.25, 0.01, 0.04, 0.2])
 
@@ -137,3 +137,23 @@ def test_resample_rule():
 def test_unknown_resampler():
     with pytest.raises(LocalizerError, match="unknown resampler"):
         resampler("bogus")
+
+
+@pytest.mark.parametrize("k", [2, 3, 10, 50, 400])
+def test_kld_count_is_fox_2003s_bound(k):
+    """k occupied bins -> n = (k - 1) / (2 eps) {1 - 2 / (9 (k - 1)) + sqrt(2 / (9 (k - 1))) z}^3
+    (Fox 2003, eq. 13: the Wilson-Hilferty form of the chi-square quantile chi2_{k-1, 1-delta})."""
+    from scipy.stats import chi2, norm
+
+    particles = np.column_stack([0.25 + 0.5 * np.arange(k), np.full(k, 0.25), np.full(k, 0.1)])  # one per x bin
+    epsilon, z = 0.05, float(norm.ppf(0.99))
+    a = 2.0 / (9.0 * (k - 1))
+    wanted = int(np.ceil((k - 1) / (2 * epsilon) * (1 - a + np.sqrt(a) * z) ** 3))
+    assert kld_count(particles, (0.5, 0.5, 0.2), epsilon, z, 1, 10**9) == wanted
+    # The approximation is within 1% of the chi-square quantile it stands for, from a few bins on.
+    if k >= 10:
+        assert wanted == pytest.approx(chi2.ppf(0.99, k - 1) / (2 * epsilon), rel=0.01)
+    # Clipped to [low, high]; one bin asks for the fewest.
+    assert kld_count(particles, (0.5, 0.5, 0.2), epsilon, z, wanted + 5, 10**9) == wanted + 5
+    assert kld_count(particles, (0.5, 0.5, 0.2), epsilon, z, 1, wanted - 1) == wanted - 1
+    assert kld_count(particles[:1].repeat(7, axis=0), (0.5, 0.5, 0.2), epsilon, z, 123, 10**9) == 123

@@ -6,10 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-import rangelib
 from scipy import ndimage
 
 from localizer.sim.demo_map import build_demo_map
+from rangelib.reference import reference_ranges
 from localizer.io.cmu_log import CMU_LASER, read_cmu_log
 from localizer.io.records import LaserLayout, Odometry, Scan
 from localizer.io.maps import load_map
@@ -141,10 +141,15 @@ def test_odometry_drift_grows_with_the_level(runs):
 def test_noiseless_scans_are_the_exact_ray_cast(floor):
     config = dataclasses.replace(SimulationConfig.with_noise("none", duration=10.0), laser=LaserLayout(90, 4.0, (0.2, 0.05, 0.1), 30.0))
     sim = simulate(floor, config, seed=2)
-    caster = rangelib.Bresenham(floor.grid, 30.0)
+    # Against the numpy reference caster (not the compiled Bresenham the simulator itself uses):
+    # one ray per beam from the true laser pose.
     laser_poses = compose(sim.scan_truth, np.array(config.laser.offset))
-    expected = caster.calc_range_repeat_angles(laser_poses, config.laser.angles())
-    np.testing.assert_allclose(sim.ranges, expected, atol=1e-6)
+    angles = config.laser.angles()
+    rays = np.repeat(laser_poses, len(angles), axis=0)
+    rays[:, 2] += np.tile(angles, len(laser_poses))
+    expected = reference_ranges(floor.grid, 30.0, rays).reshape(len(laser_poses), len(angles))
+    # The log's ranges are float32 of metres (up to 30 m: ~2e-6 m apart).
+    np.testing.assert_allclose(sim.ranges, expected, rtol=0, atol=1e-5)
     assert sim.ranges.shape == (len(sim.scan_times), 90)
 
 
