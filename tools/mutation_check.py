@@ -116,12 +116,7 @@ MUTANTS: list[Mutant] = [
 ]
 
 #: Mutants that change no behaviour, with why: no test can kill them, and none should.
-EQUIVALENT: dict[str, str] = {
-    "gaussian-rot-abs-dropped": (
-        "a negative scale of a zero-mean symmetric Gaussian draws the same distribution "
-        "(standard_normal * -s ~ standard_normal * s)"
-    ),
-}
+EQUIVALENT: dict[str, str] = {}
 
 
 def copy_tree(destination: Path) -> None:

@@ -157,3 +157,31 @@ def test_kld_count_is_fox_2003s_bound(k):
     assert kld_count(particles, (0.5, 0.5, 0.2), epsilon, z, wanted + 5, 10**9) == wanted + 5
     assert kld_count(particles, (0.5, 0.5, 0.2), epsilon, z, 1, wanted - 1) == wanted - 1
     assert kld_count(particles[:1].repeat(7, axis=0), (0.5, 0.5, 0.2), epsilon, z, 123, 10**9) == 123
+
+
+def test_kept_modes_never_take_more_than_their_share_of_the_particles():
+    """Four clusters, the heaviest drawn alone: each light one is topped up to mode_particles, but
+    never past particles_wanted / keep_modes (80 / 4 = 20 here), so the kept clusters together
+    never take more than the configured count."""
+    from localizer.core.resampling import ResamplingParams, keep_modes, systematic
+
+    rng = np.random.default_rng(8)
+    centres = np.repeat([0.0, 10.0, 20.0, 30.0], 50)
+    particles = np.column_stack([centres + rng.normal(0, 0.05, 200), rng.normal(0, 0.05, 200), np.zeros(200)])
+    weights = np.r_[np.full(50, 0.97 / 50), np.full(150, 0.03 / 150)]
+    drawn = np.arange(80) % 50  # the draw picked the heavy cluster only
+    params = ResamplingParams(keep_modes=4, mode_particles=100)
+    indices, kept = keep_modes(particles, weights, drawn, (0.5, 0.5), params, 80, systematic, rng)
+    cluster = np.round(particles[indices, 0] / 10).astype(int)
+    assert np.bincount(cluster, minlength=4).tolist() == [80, 20, 20, 20]
+    # Each cluster keeps its weight, shared equally by its particles.
+    np.testing.assert_allclose(np.bincount(cluster, weights=kept, minlength=4), [0.97, 0.01, 0.01, 0.01], rtol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [{"threshold": 1.5}, {"threshold": -0.1}, {"kld_epsilon": 0.0}, {"kld_z": -1.0},
+                                 {"keep_modes": -1}, {"mode_particles": 0}, {"mode_log_floor": 0.0}])
+def test_bad_resampling_parameters_are_refused(bad):
+    from localizer.core.resampling import ResamplingParams
+
+    with pytest.raises(LocalizerError, match=next(iter(bad))):
+        ResamplingParams(**bad)
