@@ -1,11 +1,19 @@
 """CDDT, pruned CDDT and GiantLUT against the exact caster on the shared maps.
 
-These methods approximate on purpose: a query takes the nearest of ``theta_bins`` headings (and
-CDDT the nearest half-cell lateral line, GLT the range from the cell's centre corrected by the
-offset along the heading). The asserted levels are the measured ones: the smallest share over 4
-seeds of 20,000 random rays each (500-cell range, poses uniform over the map grown by 10% each
-side, uniform headings), minus one point (three standard errors of a share at n = 20,000).
-Bresenham is the exact caster (checked against the numpy reference in test_equivalence.py).
+These methods approximate on purpose, and their construction says by how much: a query at
+heading theta is answered along the nearest of ``theta_bins`` headings, at most ``pi /
+theta_bins`` away; CDDT answers along the nearest of its lateral lines, half a cell apart, from
+the query's projection on it (the start moved sideways by at most a quarter cell); GLT answers
+from the centre of the query's cell, the range corrected by the centre's offset along the
+heading (the start moved by at most half a cell diagonal, sqrt(2) / 2 cells, each way). So every
+answer is, within the one cell by which the tables quantize a range, the exact range of a ray of
+the query's *family*: heading within ``pi / theta_bins``, start moved within those bounds, less
+the move along the heading. The test casts the family exactly (Bresenham, itself checked
+against the numpy reference in test_equivalence.py) on a 9 x 11 (x 5 along, GLT) grid of
+headings and moves, and for the few rays whose answer falls outside that sample's hull (a corner
+between two samples) on a 61 x 31 (x 21) grid; no ray may fall outside. The bound is the
+method's, not a snapshot of its last run: a wrong bin, a lost line offset or a range off by
+cells fails it.
 """
 
 import numpy as np
@@ -14,8 +22,6 @@ import pytest
 import rangelib
 
 from shared_data import CDDT_MAPS, DATA, image_grid, random_poses
-
-MARGIN = 0.01
 
 
 def grids():
@@ -27,59 +33,63 @@ def grids():
 
 
 GRIDS = dict(grids())
-
-# Measured minimum shares of rays within (0.5, 1, 2) cells of exact.
-LEVELS = {
-    ("CDDT", 108): {
-        "basement_hallways_5cm": (0.724, 0.786, 0.848),
-        "synthetic": (0.884, 0.909, 0.936),
-        "mit_test_map_yaw": (0.941, 0.975, 0.986),
-        "non_square_crop": (0.798, 0.849, 0.901),
-    },
-    ("CDDT", 1440): {  # the default
-        "basement_hallways_5cm": (0.936, 0.967, 0.984),
-        "synthetic": (0.974, 0.989, 0.996),
-        "mit_test_map_yaw": (0.976, 0.989, 0.992),
-        "non_square_crop": (0.959, 0.977, 0.989),
-    },
-    ("GiantLUT", 108): {
-        "basement_hallways_5cm": (0.717, 0.781, 0.848),
-        "synthetic": (0.883, 0.907, 0.935),
-        "mit_test_map_yaw": (0.887, 0.949, 0.975),
-        "non_square_crop": (0.784, 0.842, 0.899),
-    },
-}
+#: Largest (sideways, along the heading) move of a query's start, cells: CDDT's nearest half-cell
+#: line (its range is measured from the query's own projection on it), GLT's cell centre.
+MOVES = {"CDDT": (0.25, 0.0), "GiantLUT": (np.sqrt(0.5), np.sqrt(0.5))}
+CASES = [("CDDT", 108), ("CDDT", 1440), ("GiantLUT", 108)]  # the paper's setting, the default, GLT
 
 
-def errors_in_cells(method, grid, max_range, seed, n=20000):
-    poses = random_poses(grid, n, np.random.default_rng(seed))
-    exact = rangelib.Bresenham(grid, max_range).calc_range_many(poses, out=np.empty(n))
-    return np.abs(method.calc_range_many(poses, out=np.empty(n)) - exact) / grid.resolution
+def family_hull(grid, max_range, poses, theta_bins, lateral, along, samples):
+    """Smallest and largest exact range (N,) over each pose's family: headings within
+    pi / theta_bins, starts moved sideways within ``lateral`` cells and along the heading within
+    ``along`` cells (that move taken off the range), ``samples`` = (headings, sideways, along) points."""
+    exact = rangelib.Bresenham(grid, max_range)
+    lo, hi = np.full(len(poses), np.inf), np.full(len(poses), -np.inf)
+    headings, sideways, forward = samples
+    for turn in np.linspace(-np.pi / theta_bins, np.pi / theta_bins, headings):
+        theta = poses[:, 2] + turn
+        c, s = np.cos(theta), np.sin(theta)
+        for side in np.linspace(-lateral, lateral, sideways) * grid.resolution:
+            for ahead in np.linspace(-along, along, forward if along else 1) * grid.resolution:
+                moved = np.column_stack([poses[:, 0] + c * ahead - s * side, poses[:, 1] + s * ahead + c * side, theta])
+                r = exact.calc_range_many(moved, out=np.empty(len(poses))) + ahead
+                lo, hi = np.minimum(lo, r), np.maximum(hi, r)
+    return lo, hi
 
 
-def build(kind, grid, max_range, bins):
-    return rangelib.CDDT(grid, max_range, bins) if kind == "CDDT" else rangelib.GiantLUT(grid, max_range, bins)
+def outside_family(kind, bins, grid, max_range, poses):
+    """Indices of the poses whose answer is not within a cell of their family's exact ranges."""
+    method = rangelib.CDDT(grid, max_range, bins) if kind == "CDDT" else rangelib.GiantLUT(grid, max_range, bins)
+    answer = method.calc_range_many(poses, out=np.empty(len(poses)))
+    cell = grid.resolution  # the tables' range quantization
+
+    def outside(index, samples):
+        lo, hi = family_hull(grid, max_range, poses[index], bins, *MOVES[kind], samples)
+        return index[(answer[index] < lo - cell) | (answer[index] > hi + cell)]
+
+    coarse = outside(np.arange(len(poses)), (9, 11, 5))
+    return outside(coarse, (61, 31, 21)), coarse
 
 
 @pytest.mark.parametrize("name", GRIDS)
-@pytest.mark.parametrize("kind, bins", list(LEVELS), ids=lambda v: str(v))
-def test_error_distribution_at_the_measured_level(kind, bins, name):
+@pytest.mark.parametrize("kind, bins", CASES, ids=lambda v: str(v))
+def test_every_answer_is_the_exact_range_of_a_ray_of_its_family(kind, bins, name):
     grid = GRIDS[name]
     if kind == "GiantLUT" and name == "basement_hallways_5cm":
         pytest.skip("covered by the slow test below (a 300 MB table)")
-    err = errors_in_cells(build(kind, grid, 500 * grid.resolution, bins), grid, 500 * grid.resolution, seed=11)
-    for cells, level in zip((0.5, 1.0, 2.0), LEVELS[kind, bins][name]):
-        assert np.mean(err <= cells) >= level - MARGIN, f"within {cells} cells: {np.mean(err <= cells):.4f}"
+    # 10,000 random rays (500-cell range, poses uniform over the map grown by 10% each side, some outside).
+    poses = random_poses(grid, 10000, np.random.default_rng(11))
+    outside, coarse = outside_family(kind, bins, grid, 500 * grid.resolution, poses)
+    assert outside.size == 0, f"{outside.size} rays outside their family (of {coarse.size} outside its coarse sample)"
 
 
 @pytest.mark.slow
-def test_giant_lut_on_the_basement_map_at_the_measured_level():
+def test_giant_lut_on_the_basement_map_answers_within_its_family():
     grid = GRIDS["basement_hallways_5cm"]
-    lut = rangelib.GiantLUT(grid, 25.0, 108)
-    assert lut.memory_bytes <= 297 * 2**20  # range_libc's table at these settings
-    err = errors_in_cells(lut, grid, 25.0, seed=12)
-    for cells, level in zip((0.5, 1.0, 2.0), LEVELS["GiantLUT", 108]["basement_hallways_5cm"]):
-        assert np.mean(err <= cells) >= level - MARGIN
+    poses = random_poses(grid, 20000, np.random.default_rng(12))
+    assert rangelib.GiantLUT(grid, 25.0, 108).memory_bytes <= 297 * 2**20  # range_libc's table at these settings
+    outside, _ = outside_family("GiantLUT", 108, grid, 25.0, poses)
+    assert outside.size == 0
 
 
 def test_default_cddt_meets_the_accuracy_target_on_the_basement_map():
