@@ -15,7 +15,9 @@ from itertools import combinations
 
 import numpy as np
 import pytest
+import rangelib
 
+from localizer.core.se2 import laser_poses
 from localizer.io.maps import load_map
 from localizer.io.cmu_log import read_cmu_log
 from localizer.replay import ReplayResult, replay as replay_records
@@ -81,3 +83,42 @@ def test_the_maps_thick_walls_make_the_readings_long(log: str) -> None:
     report = fit(log, 0)
     assert 0.1 < report.median_residual < 0.3  # readings ~20 cm longer than the map's walls
     assert np.median(report.corrected_agreement) > np.median(report.agreement) + 0.1
+
+
+# Where the seeds agree is not yet the right place: every seed could settle in an aliased doorway.
+# The last scans must fit the map at the final estimates better than anywhere else nearby: rigid
+# shifts of the trajectory's tail up to ALIAS_REACH (beyond the 6 m of the doorway the issue names),
+# every LEAST_SHIFT or more away, all fit those scans worse.
+TAIL_SCANS = 10
+ALIAS_REACH, SHIFT_STEP, LEAST_SHIFT = 8.0, 0.25, 1.0
+
+
+def tail_fit(result: ReplayResult, shifts: np.ndarray, offset: float) -> np.ndarray:
+    """Share (G,) of the last scans' non-saturated beams within 20 cm of the range cast from the
+    tail of the trajectory moved by each map-frame shift (G, 2), readings less ``offset`` metres
+    (the map's wall thickness): the test's own cast, by exact ray marching."""
+    caster = rangelib.RayMarching(wean().grid, float(result.max_range))
+    poses, ranges = result.poses[-TAIL_SCANS:], result.ranges[-TAIL_SCANS:]
+    shares = np.zeros(len(shifts))
+    for pose, reading in zip(poses, ranges):
+        hit = np.isfinite(reading) & (reading < result.max_range)
+        moved = np.column_stack([pose[0] + shifts[:, 0], pose[1] + shifts[:, 1], np.full(len(shifts), pose[2])])
+        cast = caster.calc_range_repeat_angles(np.ascontiguousarray(laser_poses(moved, result.laser_offset)),
+                                               np.ascontiguousarray(result.angles[hit]))
+        shares += np.mean(np.abs(reading[hit] - offset - cast) <= 0.2, axis=1)
+    return shares / TAIL_SCANS
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("log", LOGS)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_final_estimate_is_where_the_last_scans_fit_best(log: str, seed: int) -> None:
+    result = replay(log, seed)
+    axis = np.arange(-ALIAS_REACH, ALIAS_REACH + SHIFT_STEP / 2, SHIFT_STEP)
+    shifts = np.stack(np.meshgrid(axis, axis), axis=-1).reshape(-1, 2)
+    away = np.hypot(shifts[:, 0], shifts[:, 1]) >= LEAST_SHIFT
+    shares = tail_fit(result, np.vstack([np.zeros((1, 2)), shifts[away]]), fit(log, seed).median_residual)
+    # The place fits: the map-capped level above, on the last scans too ...
+    assert shares[0] >= MIN_CORRECTED_AGREEMENT
+    # ... and no place a metre or more away fits as well.
+    assert shares[0] > shares[1:].max(), f"a shift of {shifts[away][np.argmax(shares[1:])]} m fits better"

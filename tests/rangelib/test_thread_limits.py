@@ -56,3 +56,10 @@ def test_thread_creation_failing_falls_back_to_fewer_threads():
     run = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
                          timeout=300, preexec_fn=limit_address_space)
     assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]
+
+
+def test_hardware_threads_is_the_machines_logical_cpu_count():
+    # std::thread::hardware_concurrency, which counts what os.cpu_count counts; at least 1 when unknown.
+    import rangelib
+
+    assert rangelib.hardware_threads() == max(1, os.cpu_count() or 1)
