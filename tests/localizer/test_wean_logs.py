@@ -86,39 +86,39 @@ def test_the_maps_thick_walls_make_the_readings_long(log: str) -> None:
 
 
 # Where the seeds agree is not yet the right place: every seed could settle in an aliased doorway.
-# The last scans must fit the map at the final estimates better than anywhere else nearby: rigid
-# shifts of the trajectory's tail up to ALIAS_REACH (beyond the 6 m of the doorway the issue names),
-# every LEAST_SHIFT or more away, all fit those scans worse.
-TAIL_SCANS = 10
+# The scans of the stretch the filter holds to the end (every EVERY-th) must fit the map at their
+# estimates better than at any rigid shift of that stretch up to ALIAS_REACH (beyond the 6 m of the
+# doorway the issue names), LEAST_SHIFT or more away. (Measured: the estimates fit 0.45-0.54 of
+# the beams, the best shift 0.36-0.46, on robotdata1 the doorway 6 m west; BENCHMARKS.md.)
+EVERY = 5
 ALIAS_REACH, SHIFT_STEP, LEAST_SHIFT = 8.0, 0.25, 1.0
 
 
-def tail_fit(result: ReplayResult, shifts: np.ndarray, offset: float) -> np.ndarray:
-    """Share (G,) of the last scans' non-saturated beams within 20 cm of the range cast from the
-    tail of the trajectory moved by each map-frame shift (G, 2), readings less ``offset`` metres
-    (the map's wall thickness): the test's own cast, by exact ray marching."""
+def stretch_fit(result: ReplayResult, shifts: np.ndarray, offset: float) -> np.ndarray:
+    """Share (G,) of the beams of the stable stretch's scans (non-saturated) within 20 cm of the
+    range cast from their estimates moved by each map-frame shift (G, 2), readings less ``offset``
+    metres (the map's wall thickness): the test's own cast, by exact ray marching."""
     caster = rangelib.RayMarching(wean().grid, float(result.max_range))
-    poses, ranges = result.poses[-TAIL_SCANS:], result.ranges[-TAIL_SCANS:]
+    scans = np.arange(result.stable_scan, result.scans, EVERY)
     shares = np.zeros(len(shifts))
-    for pose, reading in zip(poses, ranges):
+    for pose, reading in zip(result.poses[scans], result.ranges[scans]):
         hit = np.isfinite(reading) & (reading < result.max_range)
         moved = np.column_stack([pose[0] + shifts[:, 0], pose[1] + shifts[:, 1], np.full(len(shifts), pose[2])])
         cast = caster.calc_range_repeat_angles(np.ascontiguousarray(laser_poses(moved, result.laser_offset)),
                                                np.ascontiguousarray(result.angles[hit]))
         shares += np.mean(np.abs(reading[hit] - offset - cast) <= 0.2, axis=1)
-    return shares / TAIL_SCANS
+    return shares / len(scans)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("log", LOGS)
 @pytest.mark.parametrize("seed", SEEDS)
-def test_the_final_estimate_is_where_the_last_scans_fit_best(log: str, seed: int) -> None:
+def test_the_estimates_are_where_the_scans_fit_best(log: str, seed: int) -> None:
     result = replay(log, seed)
+    assert result.stable_scan is not None
     axis = np.arange(-ALIAS_REACH, ALIAS_REACH + SHIFT_STEP / 2, SHIFT_STEP)
     shifts = np.stack(np.meshgrid(axis, axis), axis=-1).reshape(-1, 2)
-    away = np.hypot(shifts[:, 0], shifts[:, 1]) >= LEAST_SHIFT
-    shares = tail_fit(result, np.vstack([np.zeros((1, 2)), shifts[away]]), fit(log, seed).median_residual)
-    # The place fits: the map-capped level above, on the last scans too ...
-    assert shares[0] >= MIN_CORRECTED_AGREEMENT
-    # ... and no place a metre or more away fits as well.
-    assert shares[0] > shares[1:].max(), f"a shift of {shifts[away][np.argmax(shares[1:])]} m fits better"
+    away = shifts[np.hypot(shifts[:, 0], shifts[:, 1]) >= LEAST_SHIFT]
+    shares = stretch_fit(result, np.vstack([np.zeros((1, 2)), away]), fit(log, seed).median_residual)
+    # (How well the place fits is the test above's; here: no place a metre or more away fits as well.)
+    assert shares[0] > shares[1:].max(), f"a shift of {away[np.argmax(shares[1:])]} m fits better"
