@@ -227,3 +227,20 @@ def test_a_missing_or_undecodable_config_file_is_refused(world, capsys) -> None:
     assert "latin1.yaml: cannot read configuration" in capsys.readouterr().err
     (world["dir"] / "empty.yaml").write_text("")  # an empty file: every default
     assert _run(world, "--config", str(world["dir"] / "empty.yaml"), "--initial-pose", "1.5", "3.0", "0.1") == 0
+
+
+def test_run_on_a_terminal_shows_a_progress_bar_to_the_last_scan(world, capsys, monkeypatch) -> None:  # noqa: F811
+    import sys
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    out = world["dir"] / "out"
+    assert main(["run", "--map", str(world["map"]), "--log", str(world["log"]), "--out", str(out), "--particles", "1000",
+                 "--threads", "1", "--initial-pose", "1.5", "3.0", "0.1"]) == 0
+    err = capsys.readouterr().err
+    assert "localizing" in err and "40/40" in err  # every scan of the 40-scan drive counted
+
+
+def test_run_warns_of_an_initial_pose_on_an_occupied_cell(world, capsys) -> None:  # noqa: F811
+    # (-0.975, -0.975) is in the room's bottom-left wall cell.
+    assert _run(world, "--initial-pose", "-0.975", "-0.975", "0.0") == 0
+    assert "warning: --initial-pose -0.975 -0.975 is on an occupied or unknown cell" in capsys.readouterr().err
