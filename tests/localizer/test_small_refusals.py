@@ -53,3 +53,98 @@ def test_the_sweep_refuses_an_out_that_is_a_file(tmp_path: Path, capsys) -> None
     (tmp_path / "out").write_text("a file")
     assert main(["sweep", str(tmp_path / "spec.yaml"), "--out", str(tmp_path / "out")]) == 2
     assert "--out" in capsys.readouterr().err and (tmp_path / "out").read_text() == "a file"
+
+
+def test_a_map_refuses_masks_that_do_not_tile_the_grid() -> None:
+    import numpy as np
+
+    from localizer.core.grid_map import Map
+
+    occupied = np.zeros((3, 4), bool)
+    with pytest.raises(ValueError, match="non-empty 2D grid"):
+        Map(np.zeros((0, 4), bool), np.zeros((0, 4), bool), np.zeros((0, 4), bool), 0.1, (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="same shape"):
+        Map(occupied, np.ones((3, 3), bool), np.zeros((3, 4), bool), 0.1, (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="exactly one of occupied, free, unknown"):
+        Map(occupied, np.ones((3, 4), bool), np.ones((3, 4), bool), 0.1, (0.0, 0.0, 0.0))  # free and unknown
+
+
+def test_writing_a_map_or_an_image_where_no_file_can_be_is_a_clear_error(tmp_path: Path) -> None:
+    import numpy as np
+
+    from drives import room_map
+    from localizer.io.map_writer import save_map, save_occupancy_image
+
+    (tmp_path / "file").write_text("")
+    with pytest.raises(LocalizerError, match="cannot write map"):
+        save_map(room_map(), tmp_path / "file" / "m.yaml")  # a folder under a file
+    with pytest.raises(LocalizerError, match="cannot write image"):
+        save_occupancy_image(tmp_path / "file" / "m.png", np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("bad, message", [
+    ({"resolution": 0.0}, "resolution must be > 0"),
+    ({"l_occ": -1.0}, "log-odds need"),
+    ({"margin": -1.0}, "must be >= 0 metres"),
+    ({"free_thresh": 0.9, "occupied_thresh": 0.5}, "thresholds need"),
+    ({"threads": -1}, "threads must be >= 0"),
+])
+def test_bad_mapping_parameters_are_refused(bad: dict, message: str) -> None:
+    from localizer.mapping import MappingConfig
+
+    with pytest.raises(LocalizerError, match=message):
+        MappingConfig(**bad)
+
+
+def test_a_trajectory_needs_as_many_times_as_poses(tmp_path: Path) -> None:
+    import numpy as np
+
+    from localizer.io.trajectory import TumWriter, write_tum
+
+    with pytest.raises(ValueError, match="2 times but 1 poses"):
+        write_tum(tmp_path / "t.tum", [0.0, 1.0], np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="2 times but 1 stamps"):
+        write_tum(tmp_path / "t.tum", [0.0, 1.0], np.zeros((2, 3)), stamps_ns=[5])
+    with pytest.raises(RuntimeError, match="outside its 'with' block"):
+        TumWriter(tmp_path / "t.tum").write(0.0, np.zeros(3))
+
+
+def test_filter_configuration_refusals_name_the_section() -> None:
+    from localizer.core.config import FilterConfig
+    from localizer.core.motion import GaussianNoise
+
+    with pytest.raises(LocalizerError, match="unknown filter section 'nowhere' in 'nowhere.key'"):
+        FilterConfig().updated({"nowhere.key": 1})
+    with pytest.raises(LocalizerError, match="gaussian: expected a mapping of 'key: value' lines"):
+        GaussianNoise.from_dict([1, 2])  # type: ignore[arg-type]
+
+
+def test_a_non_finite_initial_pose_or_landmark_is_refused() -> None:
+    import numpy as np
+
+    from localizer.core.initialization import gaussian_cloud
+    from localizer.core.landmarks import LandmarkMap
+
+    with pytest.raises(LocalizerError, match="must be finite"):
+        gaussian_cloud(np.array([0.0, np.nan, 0.0]), np.eye(3), 10, np.random.default_rng(0))
+    with pytest.raises(LocalizerError, match="ids must be >= 0 and positions finite"):
+        LandmarkMap(np.array([1, -2]), np.array([[0.0, 0.0], [1.0, 1.0]]))
+
+
+def test_a_scan_without_a_reading_keeps_the_estimate(tmp_path: Path) -> None:
+    import numpy as np
+
+    from drives import room_map
+    from localizer.eval.scan_fit import ScanFit, search_grid
+
+    fit = ScanFit(room_map(), 10.0, np.zeros(3), threads=1)
+    saturated = np.full(30, 10.0)  # every beam at the cap: nothing to fit
+    assert fit.best_nearby(np.array([2.0, 3.0, 0.0]), saturated, np.linspace(-1, 1, 30), search_grid()).tolist() == [0, 0, 0]
+
+
+def test_an_unreadable_landmark_file_is_refused(tmp_path: Path) -> None:
+    from localizer.io.landmarks import read_landmarks
+
+    (tmp_path / "l.yaml").write_bytes(b"- {id: 1, x: 0, y: 0}  # caf\xe9\n")
+    with pytest.raises(LocalizerError, match="cannot read landmarks"):
+        read_landmarks(tmp_path / "l.yaml")
