@@ -49,13 +49,27 @@ def test_run_writes_outputs(world: dict[str, Path]) -> None:
     truth = np.load(world["dir"] / "truth.npy")
     # Within a fifth of the default hit model's 1 m sigma (chosen for global localization on Wean).
     assert np.hypot(*(poses[-1, :2] - truth[-1, :2])) < 0.2
-    assert (out / "trajectory.png").stat().st_size > 10_000
+    # The picture holds the drive: pixels of the estimate's colour (tab:green), and the room's walls.
+    picture = np.asarray(Image.open(out / "trajectory.png").convert("RGB")).astype(int)
+    green = np.all(np.abs(picture - [44, 160, 44]) < 40, axis=2)
+    assert green.sum() > 100 and (picture.sum(axis=2) < 150).sum() > 1000
 
 
 def test_run_animate(world: dict[str, Path]) -> None:
     assert _run(world, "--initial-pose", "1.5", "3.0", "0.1", "--animate") == 0
     videos = list((world["dir"] / "out").glob("replay.*"))
-    assert len(videos) == 1 and videos[0].suffix in (".mp4", ".gif") and videos[0].stat().st_size > 1000
+    assert len(videos) == 1 and videos[0].suffix in (".mp4", ".gif")
+    # A video of the replay, decoded: several frames (one per recorded scan, at most the 100 the
+    # recorder keeps), each a picture of a useful size.
+    if videos[0].suffix == ".gif":
+        with Image.open(videos[0]) as gif:
+            frames, size = gif.n_frames, gif.size
+    else:
+        import imageio_ffmpeg
+
+        frames = imageio_ffmpeg.count_frames_and_secs(str(videos[0]))[0]
+        size = next(imageio_ffmpeg.read_frames(str(videos[0])))["size"]
+    assert 1 < frames <= 100 and min(size) >= 100
 
 
 def test_config_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

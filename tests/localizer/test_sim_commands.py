@@ -64,7 +64,11 @@ def test_eval_of_the_truth_against_itself_and_a_shifted_copy(simulated, tmp_path
     assert metrics["ate_position_m"]["rmse"] == pytest.approx(0.05, abs=1e-5)
     assert metrics["ate_heading_deg"]["max"] == pytest.approx(1.0, abs=1e-4)
     assert metrics["convergence"]["time_s"] == 0.0
-    assert (out / "errors.png").stat().st_size > 10_000
+    # The error plot is drawn: coloured curves (not only the black, grey and white of empty axes).
+    from PIL import Image
+
+    picture = np.asarray(Image.open(out / "errors.png").convert("RGB")).astype(int)
+    assert (picture.max(axis=2) - picture.min(axis=2) > 80).sum() > 200
 
 
 def test_eval_malformed_trajectory_exits_2(tmp_path, capsys):

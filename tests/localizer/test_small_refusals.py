@@ -148,3 +148,33 @@ def test_an_unreadable_landmark_file_is_refused(tmp_path: Path) -> None:
     (tmp_path / "l.yaml").write_bytes(b"- {id: 1, x: 0, y: 0}  # caf\xe9\n")
     with pytest.raises(LocalizerError, match="cannot read landmarks"):
         read_landmarks(tmp_path / "l.yaml")
+
+
+@pytest.mark.parametrize("bad, message", [
+    ({"duration": 0.0}, "duration, speed and max turn rate must be positive"),
+    ({"scan_rate": 0.0}, "odometry and scan rates must be positive"),
+])
+def test_a_simulation_that_cannot_run_is_refused(bad: dict, message: str) -> None:
+    from drives import room_map
+    from localizer.sim.simulator import SimulationConfig, simulate
+
+    with pytest.raises(LocalizerError, match=message):
+        simulate(room_map(), SimulationConfig(**bad), seed=0)
+    with pytest.raises(LocalizerError, match="unknown noise level 'loud'"):
+        SimulationConfig.with_noise("loud")
+
+
+def test_simulated_runs_are_written_in_the_known_formats_only(tmp_path: Path) -> None:
+    from drives import room_map
+    from localizer.sim.simulator import SimulationConfig, simulate
+
+    sim = simulate(room_map(), SimulationConfig.with_noise("none", duration=1.0), seed=0)
+    with pytest.raises(LocalizerError, match="unknown log format 'csv'"):
+        sim.write(tmp_path, "csv")
+
+
+def test_image_map_thresholds_out_of_order_are_refused() -> None:
+    from localizer.io.image_map import ImageMap
+
+    with pytest.raises(LocalizerError, match="thresholds must satisfy"):
+        ImageMap(free_thresh=0.8, occupied_thresh=0.3)
