@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import rangelib
+from rangelib.reference import reference_ranges
 
 from shared_data import CDDT_MAPS, EXACT_METHODS, image_grid, random_poses
 
@@ -58,8 +59,10 @@ def test_tiny_and_degenerate_grids_work():
     for occ in (np.zeros((1, 1), bool), np.ones((1, 1), bool), np.ones((4, 9), bool), np.zeros((9, 4), bool)):
         grid = rangelib.OccupancyGrid(occ, 0.1)
         for cls in EXACT_METHODS:
-            r = cls(grid, 3.0).calc_range_many(random_poses(grid, 200, np.random.default_rng(1), margin=2.0))
-            assert np.all((r >= 0) & (r <= 3.0))
+            poses = random_poses(grid, 200, np.random.default_rng(1), margin=2.0)
+            r = cls(grid, 3.0).calc_range_many(poses)
+            # Exact casters: the numpy reference's ranges (float32 of metres), not only within [0, max].
+            np.testing.assert_allclose(r, reference_ranges(grid, 3.0, poses), rtol=0, atol=1e-5)
             if not occ.any():
                 assert np.all(r == np.float32(3.0))
 

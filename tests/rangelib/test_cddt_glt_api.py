@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import rangelib
+from rangelib.reference import reference_ranges
 
 from shared_data import CDDT_MAPS, image_grid, random_poses
 
@@ -61,6 +62,9 @@ def test_non_finite_and_far_queries(make):
     out = m.calc_range_many(poses, out=np.empty(len(poses)))
     assert np.isnan(out[:3]).all()
     assert np.isfinite(out[3:]).all() and (out[3:] >= 0).all() and (out[3:] <= 5.0).all()
+    # A start a million kilometres off reaches nothing within the 5 m range: the reference's max range.
+    np.testing.assert_array_equal(out[3:5], reference_ranges(grid, 5.0, poses[3:5]))
+    np.testing.assert_array_equal(out[3:5], 5.0)
 
 
 @pytest.mark.parametrize("make", [m for _, m in FAST], ids=IDS)
