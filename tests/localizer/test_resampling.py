@@ -7,7 +7,7 @@ import pytest
 
 from localizer.errors import LocalizerError
 import rangelib
-from localizer.core.resampling import RESAMPLERS, draw_counts, resampler, should_resample
+from localizer.core.resampling import RESAMPLERS, draw_counts, kld_count, resampler, should_resample
 
 WEIGHTS = np.array([0.3, 0.05, 0.0, 0.15, 0.25, 0.01, 0.04, 0.2])
 
@@ -121,9 +121,10 @@ def test_unnormalized_rounding_never_overflows():
 @pytest.mark.parametrize("name", sorted(RESAMPLERS))
 def test_any_positive_scale_of_the_weights_draws_the_same(name):
     weights = np.random.default_rng(15).random(200)
+    normalized = resampler(name)(weights / weights.sum(), 500, np.random.default_rng(3))
     for scale in (1e-300, 1.0 / weights.sum(), 7.0, 1e300):
         draw = resampler(name)(weights * scale, 500, np.random.default_rng(3))
-        assert draw.shape == (500,) and draw.min() >= 0 and draw.max() < 200
+        np.testing.assert_array_equal(draw, normalized)  # the same indices, not only valid ones
     counts = np.bincount(resampler(name)(weights * 1e6, 100_000, np.random.default_rng(4)), minlength=200)
     np.testing.assert_allclose(counts / 100_000, weights / weights.sum(), atol=0.003)
 
@@ -138,3 +139,51 @@ def test_resample_rule():
 def test_unknown_resampler():
     with pytest.raises(LocalizerError, match="unknown resampler"):
         resampler("bogus")
+
+
+@pytest.mark.parametrize("k", [2, 3, 10, 50, 400])
+def test_kld_count_is_fox_2003s_bound(k):
+    """k occupied bins -> n = (k - 1) / (2 eps) {1 - 2 / (9 (k - 1)) + sqrt(2 / (9 (k - 1))) z}^3
+    (Fox 2003, eq. 13: the Wilson-Hilferty form of the chi-square quantile chi2_{k-1, 1-delta})."""
+    from scipy.stats import chi2, norm
+
+    particles = np.column_stack([0.25 + 0.5 * np.arange(k), np.full(k, 0.25), np.full(k, 0.1)])  # one per x bin
+    epsilon, z = 0.05, float(norm.ppf(0.99))
+    a = 2.0 / (9.0 * (k - 1))
+    wanted = int(np.ceil((k - 1) / (2 * epsilon) * (1 - a + np.sqrt(a) * z) ** 3))
+    assert kld_count(particles, (0.5, 0.2), epsilon, z, 1, 10**9) == wanted
+    # The approximation is within 1% of the chi-square quantile it stands for, from a few bins on.
+    if k >= 10:
+        assert wanted == pytest.approx(chi2.ppf(0.99, k - 1) / (2 * epsilon), rel=0.01)
+    # Clipped to [low, high]; one bin asks for the fewest.
+    assert kld_count(particles, (0.5, 0.2), epsilon, z, wanted + 5, 10**9) == wanted + 5
+    assert kld_count(particles, (0.5, 0.2), epsilon, z, 1, wanted - 1) == wanted - 1
+    assert kld_count(particles[:1].repeat(7, axis=0), (0.5, 0.2), epsilon, z, 123, 10**9) == 123
+
+
+def test_kept_modes_never_take_more_than_their_share_of_the_particles():
+    """Four clusters, the heaviest drawn alone: each light one is topped up to mode_particles, but
+    never past particles_wanted / keep_modes (80 / 4 = 20 here), so the kept clusters together
+    never take more than the configured count."""
+    from localizer.core.resampling import ResamplingParams, keep_modes, systematic
+
+    rng = np.random.default_rng(8)
+    centres = np.repeat([0.0, 10.0, 20.0, 30.0], 50)
+    particles = np.column_stack([centres + rng.normal(0, 0.05, 200), rng.normal(0, 0.05, 200), np.zeros(200)])
+    weights = np.r_[np.full(50, 0.97 / 50), np.full(150, 0.03 / 150)]
+    drawn = np.arange(80) % 50  # the draw picked the heavy cluster only
+    params = ResamplingParams(keep_modes=4, mode_particles=100)
+    indices, kept = keep_modes(particles, weights, drawn, (0.5, 0.5), params, 80, systematic, rng)
+    cluster = np.round(particles[indices, 0] / 10).astype(int)
+    assert np.bincount(cluster, minlength=4).tolist() == [80, 20, 20, 20]
+    # Each cluster keeps its weight, shared equally by its particles.
+    np.testing.assert_allclose(np.bincount(cluster, weights=kept, minlength=4), [0.97, 0.01, 0.01, 0.01], rtol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [{"threshold": 1.5}, {"threshold": -0.1}, {"kld_epsilon": 0.0}, {"kld_z": -1.0},
+                                 {"keep_modes": -1}, {"mode_particles": 0}, {"mode_log_floor": 0.0}])
+def test_bad_resampling_parameters_are_refused(bad):
+    from localizer.core.resampling import ResamplingParams
+
+    with pytest.raises(LocalizerError, match=next(iter(bad))):
+        ResamplingParams(**bad)
