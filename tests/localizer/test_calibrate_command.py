@@ -102,6 +102,14 @@ def check_recovered(report, map_path, sim, noise):
         assert fitted[name] == pytest.approx(value, abs=0.03), name
 
 
+def test_calibrate_starts_from_a_profile(rooms, tmp_path):
+    """--profile cmu-wean under the file: the fit keeps the profile's 0.2 m table (the rooms map has 5 cm cells)."""
+    map_path, sim, config = rooms
+    calibrate(map_path, sim, config, tmp_path / "cal", "--poses", str(sim / "ground_truth.tum"), "--profile", "cmu-wean")
+    beam = load_config(tmp_path / "cal" / "calibrated.yaml").filter.beam
+    assert beam.metres_per_cell == 0.2 and beam.squash == 0.1  # the profile's, not the map's 5 cm and 1/2.2
+
+
 def test_calibrate_the_exponential_short_model(rooms, tmp_path):
     map_path, sim, config = rooms
     exponential = tmp_path / "exponential.yaml"

@@ -44,7 +44,7 @@ from localizer.io.trajectory import read_tum
 from localizer.mapping.poses import match_scans
 from localizer.outputs import OutputDir
 from localizer.replay import ReplayResult, replay
-from localizer.run_config import RunConfig, config_text, load_config
+from localizer.run_config import RunConfig, config_text, load_config, profiles
 from localizer.version import code_version
 
 OUTPUTS = ("calibrated.yaml", "calibration.json", "residuals.png")
@@ -67,6 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--log", required=True, type=Path, help="CMU log (robotdata*.log[.gz])")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created; an earlier calibration's outputs in it are replaced)")
     parser.add_argument("--config", type=Path, help="configuration to localize with and to calibrate (see `localizer config`)")
+    parser.add_argument("--profile", choices=profiles(), help="start from a shipped profile (see `localizer run --profile`)")
     parser.add_argument("--sensor-model", choices=MODELS,
                         help="the model to fit, and select in calibrated.yaml (default: the configuration's); the log is "
                         "localized with the configuration's model either way")
@@ -87,8 +88,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def build_config(args: argparse.Namespace) -> tuple[RunConfig, str]:
-    """The configuration (defaults, then ``--config``, then the flags) and the model to fit."""
-    config = load_config(args.config) if args.config is not None else RunConfig()
+    """The configuration (defaults or ``--profile``, then ``--config``, then the flags) and the model to fit."""
+    config = load_config(args.config, args.profile)
     flags = {"particles": args.particles, "seed": args.seed, "ray_casting.threads": args.threads}
     config = map_config(args, config.with_filter(**{k: v for k, v in flags.items() if v is not None}))
     model = args.sensor_model or config.filter.sensor_model
