@@ -22,13 +22,12 @@ def test_bench_prints_a_row_per_configuration(capsys):
     assert main(argv) == 0
     rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:1] in (["rm"], ["bl"])]
     assert [(r[0], int(r[2])) for r in rows] == [("rm", 50), ("rm", 200), ("bl", 50), ("bl", 200)]
-    for r in rows:  # the columns are the figures they name: rates are the counts over the times
-        n, step_ms, hz, kernel_ms, mrays = int(r[2]), float(r[3]), float(r[4]), float(r[5]), float(r[6])
-        # Times are printed to 0.01 ms, rates to 0.1 Hz and 0.01 Mrays/s: each rate lies within
-        # what the printed time's rounding interval allows.
+    for r in rows:  # the columns are the figures they name: rates and ratios from the printed times
+        step_ms, hz, kernel_ms, ratio = float(r[3]), float(r[4]), float(r[5]), float(r[6])
+        # Times are printed to 0.01 ms, rates to 0.1 Hz and ratios to 0.01: each lies within what
+        # the printed times' rounding intervals allow.
         assert 1e3 / (step_ms + 0.005) - 0.05 <= hz <= 1e3 / (step_ms - 0.005) + 0.05
-        rays = n * 60 / 1e6  # 60 beams a scan, by default
-        assert rays / ((kernel_ms + 0.005) * 1e-3) - 0.005 <= mrays <= rays / ((kernel_ms - 0.005) * 1e-3) + 0.005
+        assert (step_ms - 0.005) / (kernel_ms + 0.005) - 0.005 <= ratio <= (step_ms + 0.005) / (kernel_ms - 0.005) + 0.005
 
 
 def test_the_module_runs_with_its_default_map_and_methods():

@@ -9,6 +9,7 @@ import pytest
 import rangelib
 from drives import drive_records, room_map, true_drive, write_drive
 from lf_levels import assert_within_levels, half_level
+from lf_levels import log_p as lf_log_p
 from PIL import Image
 from scipy import ndimage
 
@@ -149,13 +150,13 @@ def test_an_endpoint_in_unknown_space_is_far_only_with_unknown_is_far():
     map = Map.from_occupancy(occupied, 0.05, unknown=unknown, unknown_blocks=False)
     pose, angles = np.array([[1.0, 1.0, 0.0]]), np.zeros(1)
     ranges = np.array([1.91])  # the endpoint at x = 2.91 (cell 58), 0.1 m before the wall, in unknown space
-    near = model(map, 10.0).log_weights(pose, ranges, angles, np.zeros(3))[0]
-    far = model(map, 10.0, unknown_is_far=True).log_weights(pose, ranges, angles, np.zeros(3))[0]
-    p = LikelihoodFieldParams()
-
-    def log_p(d: float) -> float:
-        return float(np.log(p.z_hit * np.exp(-0.5 * (d / p.sigma_hit) ** 2) / (np.sqrt(2 * np.pi) * p.sigma_hit) + p.z_rand / 10.0))
+    fixed = dict(sigma_hit=0.2, squash=1.0)  # stated here: the default hit width follows the map
+    near = model(map, 10.0, **fixed).log_weights(pose, ranges, angles, np.zeros(3))[0]
+    far = model(map, 10.0, unknown_is_far=True, **fixed).log_weights(pose, ranges, angles, np.zeros(3))[0]
+    p = LikelihoodFieldParams(**fixed)
+    terms = dict(sigma_hit=p.sigma_hit, z_hit=p.z_hit, z_rand=p.z_rand, range_max=10.0)
+    bound = half_level(p.max_dist, **terms)  # the kernel's quantization of log p, one beam
 
     # The endpoint's cell (centre x 2.925) is 0.1 m from the wall's (centre 3.025).
-    assert near == pytest.approx(log_p(0.1), abs=1e-6)
-    assert far == pytest.approx(log_p(p.max_dist), abs=1e-6)
+    assert near == pytest.approx(float(lf_log_p(0.1, **terms)), abs=bound)
+    assert far == pytest.approx(float(lf_log_p(p.max_dist, **terms)), abs=bound)

@@ -165,19 +165,23 @@ def test_kept_modes_never_take_more_than_their_share_of_the_particles():
     """Four clusters, the heaviest drawn alone: each light one is topped up to mode_particles, but
     never past particles_wanted / keep_modes (80 / 4 = 20 here), so the kept clusters together
     never take more than the configured count."""
-    from localizer.core.resampling import ResamplingParams, keep_modes, systematic
-
     rng = np.random.default_rng(8)
     centres = np.repeat([0.0, 10.0, 20.0, 30.0], 50)
     particles = np.column_stack([centres + rng.normal(0, 0.05, 200), rng.normal(0, 0.05, 200), np.zeros(200)])
-    weights = np.r_[np.full(50, 0.97 / 50), np.full(150, 0.03 / 150)]
-    drawn = np.arange(80) % 50  # the draw picked the heavy cluster only
-    params = ResamplingParams(keep_modes=4, mode_particles=100)
-    indices, kept = keep_modes(particles, weights, drawn, (0.5, 0.5), params, 80, systematic, rng)
-    cluster = np.round(particles[indices, 0] / 10).astype(int)
+    # The light clusters are so light (1e-6 each, e^-14 of the heavy one: within the e^-100 floor)
+    # that a systematic draw of 80 misses them all but with probability 80 * 3e-6.
+    weights = np.r_[np.full(50, (1 - 3e-6) / 50), np.full(150, 1e-6 / 50)]
+    core = rangelib.FilterCore(8)
+    core.set_particles(particles)
+    core.set_weights(weights)
+    core.resample("systematic", 80, keep_modes=4, mode_particles=100, wanted=80, threads=1)
+    cluster = np.round(core.particles[:, 0] / 10).astype(int)
     assert np.bincount(cluster, minlength=4).tolist() == [80, 20, 20, 20]
     # Each cluster keeps its weight, shared equally by its particles.
-    np.testing.assert_allclose(np.bincount(cluster, weights=kept, minlength=4), [0.97, 0.01, 0.01, 0.01], rtol=1e-9)
+    np.testing.assert_allclose(np.bincount(cluster, weights=core.weights, minlength=4), [1 - 3e-6, 1e-6, 1e-6, 1e-6],
+                               rtol=1e-9)
+    for k in range(4):
+        assert np.ptp(core.weights[cluster == k]) <= 1e-12 * core.weights[cluster == k].max()
 
 
 @pytest.mark.parametrize("bad", [{"threshold": 1.5}, {"threshold": -0.1}, {"kld_epsilon": 0.0}, {"kld_z": -1.0},

@@ -181,8 +181,9 @@ def test_truth_scores_best(box_map):
 def test_the_model_tabulates_its_own_parameters(box_map):
     # Every mixture weight distinct, the exponential short model: each parameter reaches the table
     # in its own place (reference: the scipy table above).
-    params = dict(table_width=61, sigma_hit=2.5, alpha_hit=0.5, alpha_short=0.25, alpha_max=0.15, alpha_rand=0.1,
-                  short_model="exponential", lambda_short=0.2, metres_per_cell=0.1)
+    # Metres in the parameters, table cells of 0.1 m in the reference: sigma 2.5 cells, lambda 0.2 per cell.
+    params = dict(table_width=61, sigma_hit=0.25, alpha_hit=0.5, alpha_short=0.25, alpha_max=0.15, alpha_rand=0.1,
+                  short_model="exponential", lambda_short=2.0, metres_per_cell=0.1)
     model = beam_model(box_map, 6.0, **params)
     np.testing.assert_allclose(model.table, reference_table(61, 2.5, 0.5, 0.25, 0.15, 0.1, "exponential", 0.2), atol=1e-12)
 
@@ -195,7 +196,7 @@ def test_the_table_reaches_the_max_range_when_a_max_reading_rounds_into_its_last
         beam_model(box_map, 10.6, table_width=11, metres_per_cell=1.0)
 
 
-@pytest.mark.parametrize("bad", [{"sigma_hit": 0.0}, {"table_width": 1}, {"lambda_short": 0.0}, {"squash": 0.0},
+@pytest.mark.parametrize("bad", [{"sigma_hit": -0.1}, {"table_width": 1}, {"lambda_short": 0.0}, {"squash": 0.0},
                                  {"metres_per_cell": -0.1}, {"alpha_hit": -0.1}, {"short_model": "cubic"},
                                  {"alpha_hit": 0.0, "alpha_short": 0.0, "alpha_max": 0.0, "alpha_rand": 0.0}])
 def test_bad_beam_parameters_are_refused_when_configured(bad):

@@ -21,7 +21,7 @@ BASE: dict[str, Any] = {"map": MAP, "simulate": {"duration": 2, "noise": "none"}
     [
         ({"logs": [{"map": MAP}]}, r"logs: expected a path or \{log, map"),
         ({"map": [MAP, "other.yaml"], "logs": ["a.log"]}, r"logs: a.log: name its map"),
-        ({"logs": ["drive.bag"]}, r"logs: drive.bag: no reader for ROS bags"),
+        ({"logs": ["drive.bag"]}, r"logs: drive.bag is a ROS bag: list it under `bags:`"),
         ({"simulate": {"duration": 2, "speed": 3}}, r"simulate: expected \{duration, noise, seeds, kidnap_at\}"),
         ({"grid": {"seed": []}}, r"grid: expected a mapping of keys to non-empty lists"),
         ({"random": {"draws": 0, "beam.sigma_hit": [1.0, 2.0]}}, r"random: needs `draws: N`"),
