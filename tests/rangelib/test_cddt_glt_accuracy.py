@@ -5,7 +5,9 @@ heading theta is answered along the nearest of ``theta_bins`` headings, at most 
 theta_bins`` away; CDDT answers along the nearest of its lateral lines, half a cell apart, from
 the query's projection on it (the start moved sideways by at most a quarter cell); GLT answers
 from the centre of the query's cell, the range corrected by the centre's offset along the
-heading (the start moved by at most half a cell diagonal, sqrt(2) / 2 cells, each way). So every
+heading (the start moved by at most half a cell diagonal, sqrt(2) / 2 cells, each way), and its
+table holds the range along the lateral line nearest that centre (lines a cell apart: half a
+cell more sideways). So every
 answer is, within the one cell by which the tables quantize a range, the exact range of a ray of
 the query's *family*: heading within ``pi / theta_bins``, start moved within those bounds, less
 the move along the heading. The test casts the family exactly (Bresenham, itself checked
@@ -34,8 +36,9 @@ def grids():
 
 GRIDS = dict(grids())
 #: Largest (sideways, along the heading) move of a query's start, cells: CDDT's nearest half-cell
-#: line (its range is measured from the query's own projection on it), GLT's cell centre.
-MOVES = {"CDDT": (0.25, 0.0), "GiantLUT": (np.sqrt(0.5), np.sqrt(0.5))}
+#: line (its range is measured from the query's own projection on it), GLT's cell centre and
+#: then the one-cell-spaced line nearest that centre.
+MOVES = {"CDDT": (0.25, 0.0), "GiantLUT": (np.sqrt(0.5) + 0.5, np.sqrt(0.5))}
 CASES = [("CDDT", 108), ("CDDT", 1440), ("GiantLUT", 108)]  # the paper's setting, the default, GLT
 
 
