@@ -1,10 +1,20 @@
 """A short mutation check: deliberate breakages of the sensor, resampling and motion models.
 
 Each mutant is one exact snippet of one source file replaced by a broken version (a flipped
-sign, an off-by-one, swapped parameters, a dropped term). For each, the script copies the tree
-(``python/`` and ``tests/``) into a temporary directory, applies the mutant there, runs the
-mutant's fast tests against the copy and reports the mutant **killed** (a test failed) or
-**survived** (every test passed). The working tree is never modified.
+sign, an off-by-one, swapped parameters, a dropped term). The script copies the tree into a
+temporary directory, applies each mutant there in turn, runs the mutant's fast tests against the
+copy and reports the mutant **killed** (a test failed) or **survived** (every test passed). The
+working tree is never modified.
+
+Python mutants (``python/``) run on a copy of ``python/`` and ``tests/`` that imports the
+installed compiled module. C++ mutants (``cpp/``: the motion models, the samplers, ESS, the KLD
+count, the kept modes of ``rangelib.FilterCore``) need the module rebuilt: when one is chosen,
+the whole source tree is copied and the ``_rangelib`` target configured once with cmake in the
+scratch directory (Release, but no LTO: a mutation build need not be the fastest code, and the
+link-time step would dominate each rebuild), and the copy's ``python/rangelib`` imports that
+build (checked once, on the unmutated copy). Each C++ mutant is applied, built incrementally
+(``-j2``; a mutant that fails to compile is an error), tested and reverted; the reverted source
+is rebuilt before the next test run.
 
     python tools/mutation_check.py            # every mutant
     python tools/mutation_check.py beam-      # the mutants whose id starts with "beam-"
@@ -15,7 +25,6 @@ snippet is no longer in its file (exactly once) is reported as ``stale`` rather 
 Mutants known to be equivalent (no behaviour changes, so no test can kill them) are listed in
 :data:`EQUIVALENT` with the reason, and reported as such.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -34,6 +43,9 @@ SENSOR_TESTS = ("tests/localizer/test_sensor_model.py", "tests/localizer/test_co
 LF_TESTS = ("tests/localizer/test_likelihood_field_model.py", "tests/localizer/test_likelihood_field_prob.py")
 MOTION_TESTS = ("tests/localizer/test_motion_model.py", "tests/localizer/test_config.py")
 RESAMPLING_TESTS = ("tests/localizer/test_resampling.py", "tests/localizer/test_filter.py")
+CORE_MOTION_TESTS = ("tests/localizer/test_motion_model.py", "tests/localizer/test_filter_core.py")
+CORE_RESAMPLING_TESTS = ("tests/localizer/test_resampling.py", "tests/localizer/test_filter_core.py",
+                         "tests/localizer/test_filter.py")
 
 BEAM = "python/localizer/core/sensors/beam.py"
 SCAN = "python/localizer/core/sensors/scan.py"
@@ -41,6 +53,10 @@ LF = "python/localizer/core/sensors/likelihood_field.py"
 LFP = "python/localizer/core/sensors/likelihood_field_prob.py"
 MOTION = "python/localizer/core/motion.py"
 RESAMPLING = "python/localizer/core/resampling.py"
+CORE = "cpp/src/filter_core.cpp"
+CORE_RESAMPLE = "cpp/src/filter_resample.cpp"
+SAMPLERS = "cpp/src/resampling.cpp"
+CLUSTERS = "cpp/src/clusters.cpp"
 
 
 @dataclass(frozen=True)
@@ -69,9 +85,9 @@ MUTANTS: list[Mutant] = [
     Mutant("beam-squash-dropped", BEAM, "squash=self.params.squash,", "squash=1.0,", SENSOR_TESTS),
     Mutant("beam-laser-offset-dropped", BEAM, "sensor_offset=tuple(float(v) for v in laser_pose),",
            "sensor_offset=(0.0, 0.0, 0.0),", SENSOR_TESTS),
-    Mutant("beam-reach-check", BEAM, "reach < self.max_range - metres_per_cell / 2", "reach < self.max_range - metres_per_cell * 2",
-           SENSOR_TESTS),
-    Mutant("beam-sigma-check", BEAM, "(self.sigma_hit > 0, ", "(self.sigma_hit >= 0, ", SENSOR_TESTS),
+    Mutant("beam-reach-check", BEAM, "reach < self.max_range - self.metres_per_cell / 2",
+           "reach < self.max_range - self.metres_per_cell * 2", SENSOR_TESTS),
+    Mutant("beam-sigma-check", BEAM, "(self.sigma_hit >= 0, ", "(self.sigma_hit >= -1, ", SENSOR_TESTS),
     # Beam selection and range limits.
     Mutant("scan-range-min-flipped", SCAN, "np.where(ranges < range_min, np.nan, ranges)",
            "np.where(ranges > range_min, np.nan, ranges)", SENSOR_TESTS),
@@ -88,30 +104,38 @@ MUTANTS: list[Mutant] = [
     Mutant("lfp-thresholds-swapped", LFP, "(self.beam_skip_distance, self.beam_skip_threshold, self.beam_skip_error_threshold)",
            "(self.beam_skip_distance, self.beam_skip_error_threshold, self.beam_skip_threshold)", LF_TESTS),
     Mutant("lfp-threshold-check", LFP, "(0 <= self.beam_skip_threshold <= 1, ", "(0 <= self.beam_skip_threshold, ", LF_TESTS),
-    # The motion models.
-    Mutant("gaussian-y-uses-x", MOTION, "self.sigma_y + self.k_trans * t", "self.sigma_x + self.k_trans * t", MOTION_TESTS),
-    Mutant("odometry-alphas-swapped", MOTION, "self.alpha1 * rot1**2 + self.alpha2 * trans**2",
-           "self.alpha2 * rot1**2 + self.alpha1 * trans**2", MOTION_TESTS),
-    Mutant("odometry-rot2-dropped", MOTION, "self.alpha4 * (rot1**2 + rot2**2)", "self.alpha4 * rot1**2", MOTION_TESTS),
-    Mutant("odometry-backward-one-side", MOTION, "if abs(rot1) > np.pi / 2:", "if rot1 > np.pi / 2:", MOTION_TESTS),
-    Mutant("odometry-rot2-sign", MOTION, "wrap_angle(delta[2] - rot1)", "wrap_angle(delta[2] + rot1)", MOTION_TESTS),
+    # The motion models (rangelib.FilterCore's predict).
+    Mutant("gaussian-y-uses-x", CORE, "noise.sigma_y + noise.k_trans * t", "noise.sigma_x + noise.k_trans * t", CORE_MOTION_TESTS),
+    Mutant("gaussian-rot-abs-dropped", CORE, "noise.k_rot * std::fabs(delta.theta)", "noise.k_rot * delta.theta", CORE_MOTION_TESTS),
+    Mutant("odometry-alphas-swapped", CORE, "std::sqrt(a.alpha1 * rot1 * rot1 + a.alpha2 * trans * trans)",
+           "std::sqrt(a.alpha2 * rot1 * rot1 + a.alpha1 * trans * trans)", CORE_MOTION_TESTS),
+    Mutant("odometry-rot2-dropped", CORE, "a.alpha4 * (rot1 * rot1 + rot2 * rot2)", "a.alpha4 * rot1 * rot1", CORE_MOTION_TESTS),
+    Mutant("odometry-backward-one-side", CORE, "if (std::fabs(rot1) > kPi / 2)", "if (rot1 > kPi / 2)", CORE_MOTION_TESTS),
+    Mutant("odometry-backward-not-reversed", CORE, "    trans = -trans;\n", "", CORE_MOTION_TESTS),
+    Mutant("odometry-rot2-sign", CORE, "wrap_angle(delta.theta - rot1)", "wrap_angle(delta.theta + rot1)", CORE_MOTION_TESTS),
     Mutant("odometry-centimetres-swapped", MOTION, "alpha2 * 1e4, alpha3, alpha4 * 1e-4", "alpha2 * 1e-4, alpha3, alpha4 * 1e4",
            MOTION_TESTS),
-    Mutant("gaussian-rot-abs-dropped", MOTION, "self.k_rot * abs(delta[2])", "self.k_rot * delta[2]", MOTION_TESTS),
-    # Resampling.
-    Mutant("ess-not-squared", RESAMPLING, "1.0 / np.sum(weights * weights)", "1.0 / np.sum(weights)", RESAMPLING_TESTS),
-    Mutant("counts-rounding-lost", RESAMPLING, "    counts[-1] += n - below[-1]", "    pass", RESAMPLING_TESTS),
-    Mutant("stratified-strata", RESAMPLING, "(rng.random(n) + np.arange(n)) / n", "(rng.random(n) + np.arange(n)) / (n + 1)",
-           RESAMPLING_TESTS),
-    Mutant("residual-biased-rest", RESAMPLING, "multinomial(n * weights - copies, rest, rng)", "multinomial(weights, rest, rng)",
-           RESAMPLING_TESTS),
+    # Resampling: ESS, the samplers, KLD-sampling's count, the kept modes.
+    Mutant("ess-not-squared", CORE, "        squares += out[i] * out[i];", "        squares += out[i];", CORE_RESAMPLING_TESTS),
+    Mutant("ess-set-weights-not-squared", CORE, "    out[i] = w[i] / total;\n    squares += out[i] * out[i];",
+           "    out[i] = w[i] / total;\n    squares += out[i];", CORE_RESAMPLING_TESTS),
+    Mutant("counts-rounding-lost", SAMPLERS, "  counts[below.size() - 1] += std::uint32_t(n - previous);\n", "",
+           CORE_RESAMPLING_TESTS),
+    Mutant("counts-position-off-by-one", SAMPLERS, "position = [&](std::uint64_t i) { return (u + double(i)) / double(n); };",
+           "position = [&](std::uint64_t i) { return (u + double(i) + 1) / double(n); };", CORE_RESAMPLING_TESTS),
+    Mutant("systematic-spacing", SAMPLERS, "walk(c, n, [&](std::size_t i) { return (u + double(i)) / double(n); }, out);",
+           "walk(c, n, [&](std::size_t i) { return (u + double(i)) / double(n + 1); }, out);", CORE_RESAMPLING_TESTS),
+    Mutant("stratified-strata", SAMPLERS, "(sampler_uniform(seed, stream, i) + double(i)) / double(n); }",
+           "(sampler_uniform(seed, stream, i) + double(i)) / double(n + 1); }", CORE_RESAMPLING_TESTS),
+    Mutant("residual-biased-rest", SAMPLERS, "scratch.residual[j] = std::max(0.0, share - copies);", "scratch.residual[j] = w[j];",
+           CORE_RESAMPLING_TESTS),
     Mutant("resample-at-equality", RESAMPLING, "return ess < threshold * n", "return ess <= threshold * n", RESAMPLING_TESTS),
-    Mutant("kld-a-off-by-one", RESAMPLING, "a = 2.0 / (9.0 * (k - 1))", "a = 2.0 / (9.0 * k)", RESAMPLING_TESTS),
-    Mutant("kld-square-not-cube", RESAMPLING, "(1.0 - a + np.sqrt(a) * z) ** 3", "(1.0 - a + np.sqrt(a) * z) ** 2", RESAMPLING_TESTS),
-    Mutant("modes-weight-not-shared", RESAMPLING, "kept = mass[owner] / np.bincount(owner, minlength=len(mass))[owner]",
-           "kept = mass[owner]", RESAMPLING_TESTS),
-    Mutant("modes-cap-dropped", RESAMPLING, "min(params.mode_particles, particles_wanted // params.keep_modes)",
-           "params.mode_particles", RESAMPLING_TESTS),
+    Mutant("kld-a-off-by-one", CLUSTERS, "const double k = double(bins - 1);", "const double k = double(bins);", CORE_RESAMPLING_TESTS),
+    Mutant("kld-square-not-cube", CLUSTERS, "std::sqrt(a) * z, 3)", "std::sqrt(a) * z, 2)", CORE_RESAMPLING_TESTS),
+    Mutant("modes-weight-not-shared", CORE_RESAMPLE, "sum += nw[k] = mass_[c] / double(drawn_[c]);", "sum += nw[k] = mass_[c];",
+           CORE_RESAMPLING_TESTS),
+    Mutant("modes-cap-dropped", CORE_RESAMPLE, "std::min(kept.mode_particles, kept.wanted / kept.modes)", "kept.mode_particles",
+           CORE_RESAMPLING_TESTS),
     Mutant("threshold-check", RESAMPLING, "(0.0 <= self.threshold <= 1.0, ", "(0.0 <= self.threshold, ", RESAMPLING_TESTS),
 ]
 
@@ -119,18 +143,51 @@ MUTANTS: list[Mutant] = [
 EQUIVALENT: dict[str, str] = {}
 
 
-def copy_tree(destination: Path) -> None:
-    """The package sources and tests in ``destination``, importable without the editable install:
-    the compiled rangelib module is linked in, and the shared data is reached as it is from here."""
-    shutil.copytree(ROOT / "python", destination / "tree" / "python", ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(ROOT / "tests", destination / "tree" / "tests", ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy2(ROOT / "pyproject.toml", destination / "tree" / "pyproject.toml")
-    import rangelib._rangelib as compiled  # the build the tests run against
+def copy_tree(destination: Path, compiled: bool) -> None:
+    """The sources and tests in ``destination / "tree"``, importable without the editable install,
+    the shared data reached as it is from here. With ``compiled`` the whole source tree (for a
+    cmake build of it, :func:`configure`); without, the installed compiled module is linked in."""
+    tree = destination / "tree"
+    ignore = shutil.ignore_patterns("__pycache__", "*.so")
+    for name in ("python", "tests") + (("cpp",) if compiled else ()):
+        shutil.copytree(ROOT / name, tree / name, ignore=ignore)
+    for name in ("pyproject.toml",) + (("CMakeLists.txt", "README.md") if compiled else ()):
+        shutil.copy2(ROOT / name, tree / name)
+    if not compiled:
+        import rangelib._rangelib as installed  # the build the tests run against
 
-    compiled_path = Path(compiled.__file__)
-    os.symlink(compiled_path, destination / "tree" / "python" / "rangelib" / compiled_path.name)
+        installed_path = Path(installed.__file__)
+        os.symlink(installed_path, tree / "python" / "rangelib" / installed_path.name)
     # tests/shared_data.py finds the data at <tree>/../shared/data.
     os.symlink((ROOT.parent / "shared").resolve(), destination / "shared")
+
+
+def configure(destination: Path) -> Path:
+    """Configure the copy's ``_rangelib`` build in ``destination / "build"`` and build it, linked
+    into the copy's ``python/rangelib``. Release without LTO: each rebuild compiles the one
+    mutated source and links, and the link-time optimization would be most of that."""
+    import pybind11
+
+    build = destination / "build"
+    command = ["cmake", "-S", str(destination / "tree"), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
+               "-DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF", f"-DPython_EXECUTABLE={sys.executable}",
+               f"-Dpybind11_DIR={pybind11.get_cmake_dir()}"]
+    if shutil.which("ninja"):
+        command += ["-G", "Ninja"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise SystemExit(f"cmake could not configure the copy:\n{result.stdout}{result.stderr}")
+    if not build_module(build):
+        raise SystemExit("the unmutated copy does not build")
+    (module,) = build.glob("_rangelib*.so")
+    os.symlink(module, destination / "tree" / "python" / "rangelib" / module.name)
+    return build
+
+
+def build_module(build: Path) -> bool:
+    """Whether the (incremental) build of the copy's ``_rangelib`` succeeded (two jobs at most)."""
+    result = subprocess.run(["cmake", "--build", str(build), "--target", "_rangelib", "-j2"], capture_output=True, text=True)
+    return result.returncode == 0
 
 
 #: Runs pytest on the copy: the editable install's finder (which maps the package names to the
@@ -139,19 +196,40 @@ RUNNER = """
 import sys
 sys.meta_path[:] = [f for f in sys.meta_path if type(f).__name__ != "ScikitBuildRedirectingFinder"]
 sys.path.insert(0, {python!r})
-import pytest
-sys.exit(pytest.main({args!r}))
+{body}
 """
+PYTEST = "import pytest\nsys.exit(pytest.main({args!r}))"
+WHERE = "import localizer, rangelib._rangelib\nprint(rangelib._rangelib.__file__)\nprint(localizer.__file__)"
 
 
-def run_tests(tree: Path, tests: tuple[str, ...]) -> tuple[int, float]:
-    """Exit code and wall seconds of the fast tests ``tests`` on ``tree``, stopping at the first failure."""
-    args = ["-q", "-x", "-m", "not slow", "-p", "no:cacheprovider", "--no-header", *tests]
-    code = RUNNER.format(python=str(tree / "python"), args=args)
-    start = time.perf_counter()
+def run_in_copy(tree: Path, body: str) -> subprocess.CompletedProcess[str]:
+    """``body`` run by this interpreter in ``tree``, importing the copy's packages."""
+    code = RUNNER.format(python=str(tree / "python"), body=body)
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
-    result = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True)
-    return result.returncode, time.perf_counter() - start
+    return subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True)
+
+
+def run_tests(tree: Path, tests: tuple[str, ...]) -> tuple[int, float, str]:
+    """Exit code, wall seconds and first failure (pytest's summary line) of the fast tests
+    ``tests`` on ``tree``, stopping at the first failure."""
+    args = ["-q", "-x", "-m", "not slow", "-p", "no:cacheprovider", "--no-header", *tests]
+    start = time.perf_counter()
+    result = run_in_copy(tree, PYTEST.format(args=args))
+    failures = [line for line in result.stdout.splitlines() if line.startswith(("FAILED", "ERROR"))]
+    return result.returncode, time.perf_counter() - start, (failures[:1] or [""])[0]
+
+
+def check_imports(tree: Path) -> None:
+    """Stop unless the copy imports its own packages (and compiled module): print where they are."""
+    result = run_in_copy(tree, WHERE)
+    paths = result.stdout.split()
+    if result.returncode != 0 or len(paths) != 2:
+        raise SystemExit(f"the copy does not import:\n{result.stderr}")
+    for path in paths:
+        # The compiled module is a link into the copy (to its build or the installed module).
+        if not Path(path).is_relative_to(tree / "python"):
+            raise SystemExit(f"the copy imports {path}, not its own module")
+        print(f"the copy imports {path} -> {Path(path).resolve()}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -164,16 +242,23 @@ def main(argv: list[str] | None = None) -> int:
         for m in chosen:
             print(f"{m.id:32s} {m.file}  [{' '.join(Path(t).name for t in m.tests)}]")
         return 0
-    counts = {"killed": 0, "survived": 0, "equivalent": 0, "stale": 0}
+    counts = {"killed": 0, "survived": 0, "equivalent": 0, "stale": 0, "error": 0}
+    start = time.perf_counter()
+    compiled = any(m.file.startswith("cpp/") for m in chosen)
     with tempfile.TemporaryDirectory(prefix="mutation-") as scratch:
         base = Path(scratch)
-        copy_tree(base)
+        copy_tree(base, compiled)
         tree = base / "tree"
-        code, seconds = run_tests(tree, tuple(sorted({t for m in chosen for t in m.tests})))
+        build = configure(base) if compiled else None
+        if build is not None:
+            print(f"copy built ({time.perf_counter() - start:.0f} s)")
+        check_imports(tree)
+        code, seconds, failure = run_tests(tree, tuple(sorted({t for m in chosen for t in m.tests})))
         if code != 0:
-            print(f"the unmutated copy fails its tests (exit {code}): fix them first", file=sys.stderr)
+            print(f"the unmutated copy fails its tests (exit {code}, {failure}): fix them first", file=sys.stderr)
             return 2
         print(f"unmutated copy: tests pass ({seconds:.0f} s)")
+        stale_build = False  # a reverted C++ source not yet rebuilt
         for m in chosen:
             path = tree / m.file
             source = path.read_text()
@@ -182,22 +267,31 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"stale       {m.id}: the original snippet is not in {m.file} exactly once")
                 continue
             path.write_text(source.replace(m.original, m.replacement))
+            rebuild = build is not None and (m.file.startswith("cpp/") or stale_build)
             try:
-                code, seconds = run_tests(tree, m.tests)
+                code, seconds, failure = (-1, 0.0, "") if rebuild and not build_module(build) else run_tests(tree, m.tests)
             finally:
                 path.write_text(source)
-            if code == 0:
+            if rebuild:
+                stale_build = m.file.startswith("cpp/")
+            if code == -1:
+                verdict = "error"
+            elif code == 0:
                 verdict = "equivalent" if m.id in EQUIVALENT else "survived"
             else:
                 verdict = "killed"
             counts[verdict] += 1
-            note = f"  ({EQUIVALENT[m.id]})" if verdict == "equivalent" else ""
+            note = {"equivalent": f"  ({EQUIVALENT.get(m.id)})", "error": "  (does not compile: fix the mutant)",
+                    "killed": f"  {failure}"}.get(verdict, "")
             print(f"{verdict:11s} {m.id} ({seconds:.0f} s){note}", flush=True)
+        if stale_build and not build_module(build):
+            print("the reverted copy does not build", file=sys.stderr)
     run = counts["killed"] + counts["survived"]
     rate = counts["killed"] / run if run else 0.0
     print(f"\n{counts['killed']} killed, {counts['survived']} survived, {counts['equivalent']} equivalent, "
-          f"{counts['stale']} stale: kill rate {rate:.0%} of the {run} non-equivalent mutants")
-    return 0 if counts["survived"] == 0 and counts["stale"] == 0 else 1
+          f"{counts['stale']} stale, {counts['error']} errors: kill rate {rate:.0%} of the {run} non-equivalent "
+          f"mutants ({time.perf_counter() - start:.0f} s)")
+    return 0 if counts["survived"] == counts["stale"] == counts["error"] == 0 else 1
 
 
 if __name__ == "__main__":
