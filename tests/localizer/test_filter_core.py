@@ -98,6 +98,17 @@ def test_weigh_normalises_in_log_space_and_resets_when_nothing_is_finite():
     assert core.ess == 5
 
 
+def test_set_weights_normalises_and_sets_the_ess():
+    """ESS = 1 / sum(w_i^2) of the normalised weights (Kish), not 1 / sum(w_i) (always 1)."""
+    core = rangelib.FilterCore(0)
+    core.set_particles(np.zeros((4, 3)))
+    core.set_weights([2.0, 1.0, 1.0, 0.0])
+    np.testing.assert_allclose(core.weights, [0.5, 0.25, 0.25, 0.0], rtol=1e-15)
+    assert core.ess == pytest.approx(1.0 / (0.25 + 0.0625 + 0.0625), rel=1e-12)  # 8 / 3 of 4 particles
+    core.set_weights(np.ones(4))
+    assert core.ess == pytest.approx(4.0, rel=1e-12)
+
+
 def test_resampling_is_the_free_draw_of_its_stream():
     core = rangelib.FilterCore(11)
     poses = cloud(2000)
