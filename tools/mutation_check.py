@@ -273,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
             path.write_text(source.replace(m.original, m.replacement))
             rebuild = build is not None and (m.file.startswith("cpp/") or stale_build)
             try:
-                code, seconds, failure = (-1, 0.0, "") if rebuild and not build_module(build) else run_tests(tree, m.tests)
+                compiles = build is None or not rebuild or build_module(build)
+                code, seconds, failure = run_tests(tree, m.tests) if compiles else (-1, 0.0, "")
             finally:
                 path.write_text(source)
             if rebuild:
@@ -288,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
             note = {"equivalent": f"  ({EQUIVALENT.get(m.id)})", "error": "  (does not compile: fix the mutant)",
                     "killed": f"  {failure}"}.get(verdict, "")
             print(f"{verdict:11s} {m.id} ({seconds:.0f} s){note}", flush=True)
-        if stale_build and not build_module(build):
+        if stale_build and build is not None and not build_module(build):
             print("the reverted copy does not build", file=sys.stderr)
     run = counts["killed"] + counts["survived"]
     rate = counts["killed"] / run if run else 0.0
