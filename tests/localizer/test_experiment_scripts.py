@@ -161,3 +161,23 @@ def test_the_beam_skip_comparison_prints_a_row_per_model(data, capsys) -> None:
     for cells in rows:
         assert cells[0].strip() == "2"
         assert float(cells[3]) < 25.0  # cm: tracking from near the truth held for 3 s
+
+
+def test_the_calibration_benchmark_recovers_a_short_drives_noise(tmp_path, capsys, monkeypatch) -> None:
+    """A short floor drive, calibrated three ways: each row's figures are the fit against the
+    simulator's truth, and at the true poses the fit meets issue 14's bounds (sigma within 10%,
+    the weights within 0.03)."""
+    from localizer.experiments import calibration_bench
+
+    floor = {**calibration_bench.SETTINGS["floor"], "duration": 12}
+    monkeypatch.setattr(calibration_bench, "SETTINGS", {"floor": floor})
+    calibration_bench.main_bench(["--out", str(tmp_path)])
+    rows = [line.split("|")[1:-1] for line in capsys.readouterr().out.splitlines()[2:]]
+    assert [row[1].strip() for row in rows] == list(calibration_bench.RUNS)
+    for row in rows:
+        fitted, true = zip(*((float(a), float(b.strip("()"))) for a, b in (cell.split() for cell in row[4:9])))
+        # From the printed (4-decimal) values: within their rounding and the percentage's.
+        assert float(row[9].strip().rstrip("%")) == pytest.approx(100 * (fitted[0] / true[0] - 1), abs=0.05 + 5e-3 / true[0])
+        assert float(row[10]) == pytest.approx(max(abs(f - t) for f, t in zip(fitted[1:], true[1:])), abs=2e-4)
+    at_truth = rows[0]
+    assert abs(float(at_truth[9].strip().rstrip("%"))) < 10 and float(at_truth[10]) < 0.03
