@@ -228,3 +228,20 @@ def test_refined_poses_come_back_to_the_truth(rooms):
     after = np.hypot(*(refined - truth)[:, :2].T)
     assert np.median(after) < 0.01 < 0.02 < np.median(before)
     assert np.median(np.abs(refined[:, 2] - truth[:, 2])) < np.deg2rad(0.1)
+
+
+def test_the_localization_flags_reach_the_calibrated_file_and_bad_lines_can_be_skipped(rooms, tmp_path, capsys):
+    """--seed, --particles and --threads set the configuration calibrate localizes with (and
+    writes); --skip-bad-lines reads past a malformed line that otherwise stops it."""
+    map_path, sim, config = rooms
+    bad_log = tmp_path / "bad.log"
+    lines = (sim / "log.log").read_text().splitlines()
+    bad_log.write_text("\n".join([lines[0], "L 1.0 2.0 not-a-number", *lines[1:]]) + "\n")
+    args = ["calibrate", "--map", str(map_path), "--log", str(bad_log), "--config", str(config),
+            "--poses", str(sim / "ground_truth.tum")]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "stops")]) == 2
+    assert "bad.log:2: malformed log line" in capsys.readouterr().err
+    out = tmp_path / "skips"
+    assert main([*args, "--out", str(out), "--skip-bad-lines", "--seed", "17", "--particles", "321", "--threads", "1"]) == 0
+    filter_config = load_config(out / "calibrated.yaml").filter
+    assert (filter_config.seed, filter_config.particles, filter_config.ray_casting.threads) == (17, 321, 1)
