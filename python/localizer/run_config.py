@@ -190,8 +190,11 @@ def config_text(config: RunConfig | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def load_config(path: str | Path | None, profile: str | None = None) -> RunConfig:
+def load_config(path: str | Path | None, profile: str | None = None, flags: dict[str, Any] | None = None) -> RunConfig:
     """Read a configuration file written like :func:`config_text` (YAML mapping).
+
+    A command's configuration in the order every command takes it: the defaults (or the
+    profile), then the file, then the command line's ``flags``.
 
     Parameters
     ----------
@@ -199,12 +202,21 @@ def load_config(path: str | Path | None, profile: str | None = None) -> RunConfi
         The file; None: the defaults (or ``profile``'s values).
     profile : str, optional
         Start from this profile instead of the file's ``profile:`` (``--profile`` over ``--config``).
+    flags : dict, optional
+        Filter values over the file's (keys as :meth:`FilterConfig.updated` takes); a value of
+        None is a flag not given.
 
     Raises
     ------
     LocalizerError
         For a missing file, invalid YAML (with its line), a non-mapping, unknown keys, bad values.
     """
+    given = {key: value for key, value in (flags or {}).items() if value is not None}
+    return _read_config(path, profile).with_filter(**given)
+
+
+def _read_config(path: str | Path | None, profile: str | None) -> RunConfig:
+    """The file's configuration (or the defaults, or the profile's) over the profile, if given."""
     if path is None:
         return RunConfig.from_dict({} if profile is None else {"profile": profile})
     path = Path(path)

@@ -89,9 +89,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def build_config(args: argparse.Namespace) -> tuple[RunConfig, str]:
     """The configuration (defaults or ``--profile``, then ``--config``, then the flags) and the model to fit."""
-    config = load_config(args.config, args.profile)
     flags = {"particles": args.particles, "seed": args.seed, "ray_casting.threads": args.threads}
-    config = map_config(args, config.with_filter(**{k: v for k, v in flags.items() if v is not None}))
+    config = map_config(args, load_config(args.config, args.profile, flags))
     model = args.sensor_model or config.filter.sensor_model
     if model not in MODELS:
         raise LocalizerError(f"calibrate fits the {' or '.join(MODELS)} model, not {model!r}: give --sensor-model")

@@ -101,9 +101,8 @@ def extent_of(values: list[str], map: Map) -> tuple[float, float, float, float] 
 def run(args: argparse.Namespace) -> int:
     if args.rounds < 0:
         raise LocalizerError(f"--rounds must be >= 0, got {args.rounds}")
-    config = load_config(args.config, args.profile)
     flags = {"particles": args.particles, "seed": args.seed, "ray_casting.threads": args.threads}
-    config = config.with_filter(**{k: v for k, v in flags.items() if v is not None})
+    config = load_config(args.config, args.profile, flags)
     records = {}
     for log in args.log:
         if not log.is_file():

@@ -79,7 +79,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def build_config(args: argparse.Namespace) -> RunConfig:
     """The configuration: defaults (or the ``--profile``), then the ``--config`` file, then the flags."""
-    config = load_config(args.config, args.profile)
     flags = {
         "particles": args.particles,
         "seed": args.seed,
@@ -88,7 +87,7 @@ def build_config(args: argparse.Namespace) -> RunConfig:
         "ray_casting.method": args.method,
         "ray_casting.threads": args.threads,
     }
-    return map_config(args, config.with_filter(**{k: v for k, v in flags.items() if v is not None}))
+    return map_config(args, load_config(args.config, args.profile, flags))
 
 
 def check_initial_pose(map: Map, pose: list[float] | None) -> None:
