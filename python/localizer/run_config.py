@@ -29,6 +29,7 @@ from localizer.core.params import Params
 from localizer.errors import LocalizerError
 from localizer.io.image_map import ImageMap
 from localizer.io.records import LaserLayout
+from localizer.io.yaml_file import read_yaml
 from localizer.convergence import Convergence
 
 #: The sections besides the filter's.
@@ -220,19 +221,7 @@ def _read_config(path: str | Path | None, profile: str | None) -> RunConfig:
     if path is None:
         return RunConfig.from_dict({} if profile is None else {"profile": profile})
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise LocalizerError(f"{path}: no such configuration file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise LocalizerError(f"{path}: cannot read configuration: {error}") from None
-    try:
-        values = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
-        problem = getattr(error, "problem", None) or str(error)
-        raise LocalizerError(f"{where}: not valid YAML: {problem}") from None
+    values = read_yaml(path, "configuration")
     if values is None:
         values = {}
     if not isinstance(values, dict):

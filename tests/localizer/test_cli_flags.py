@@ -224,7 +224,7 @@ def test_a_missing_or_undecodable_config_file_is_refused(world, capsys) -> None:
     assert "absent.yaml: no such configuration file" in capsys.readouterr().err
     (world["dir"] / "latin1.yaml").write_bytes("particles: 5  # caf\xe9\n".encode("latin-1"))
     assert _run(world, "--config", str(world["dir"] / "latin1.yaml")) == 2
-    assert "latin1.yaml: cannot read configuration" in capsys.readouterr().err
+    assert "latin1.yaml:1: not UTF-8 text" in capsys.readouterr().err
     (world["dir"] / "empty.yaml").write_text("")  # an empty file: every default
     assert _run(world, "--config", str(world["dir"] / "empty.yaml"), "--initial-pose", "1.5", "3.0", "0.1") == 0
 

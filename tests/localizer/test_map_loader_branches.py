@@ -39,7 +39,7 @@ def image_dir(tmp_path: Path) -> Path:
         ("image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\noccupied_thresh: high\n", r"occupied_thresh must be a number"),
         ("image: m.png\nresolution: 0.1\norigin: [1.0e9, 0, 0]\n", r"origin .* from 0: metres expected"),
         ("image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\n" + "x: " + "[" * 2000 + "]" * 2000 + "\n",
-         r"malformed YAML: nested too deeply"),
+         r"not valid YAML: nested too deeply"),
     ],
 )
 def test_a_malformed_yaml_map_is_refused_with_its_reason(image_dir: Path, text: str, message: str) -> None:

@@ -165,7 +165,7 @@ def test_yaml_errors(tmp_path):
     with pytest.raises(LocalizerError, match="not found"):
         load_map(tmp_path / "nothing.yaml")
     (tmp_path / "bad.yaml").write_text("image: [unclosed\n")
-    with pytest.raises(LocalizerError, match="malformed YAML"):
+    with pytest.raises(LocalizerError, match="not valid YAML"):
         load_map(tmp_path / "bad.yaml")
     (tmp_path / "partial.yaml").write_text("image: map.png\n")
     with pytest.raises(LocalizerError, match="resolution, origin"):

@@ -146,7 +146,7 @@ def test_an_unreadable_landmark_file_is_refused(tmp_path: Path) -> None:
     from localizer.io.landmarks import read_landmarks
 
     (tmp_path / "l.yaml").write_bytes(b"- {id: 1, x: 0, y: 0}  # caf\xe9\n")
-    with pytest.raises(LocalizerError, match="cannot read landmarks"):
+    with pytest.raises(LocalizerError, match=r"l\.yaml:1: not UTF-8 text"):
         read_landmarks(tmp_path / "l.yaml")
 
 

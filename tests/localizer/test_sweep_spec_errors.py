@@ -44,7 +44,7 @@ def test_a_spec_that_is_not_a_mapping_or_not_a_file_is_refused(tmp_path: Path) -
     with pytest.raises(LocalizerError, match="no such spec file"):
         load_spec(tmp_path / "absent.yaml")
     (tmp_path / "bad.yaml").write_text("map: [room.yaml\n")
-    with pytest.raises(LocalizerError, match="bad.yaml: cannot read the spec"):
+    with pytest.raises(LocalizerError, match="bad.yaml:[0-9]+: not valid YAML"):
         load_spec(tmp_path / "bad.yaml")
 
 

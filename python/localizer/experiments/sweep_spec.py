@@ -40,11 +40,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from localizer.core.config import FLAT_KEYS
 from localizer.errors import LocalizerError
 from localizer.experiments.sweep_inputs import Input, SimInput, as_list, input_identity, parse_inputs
+from localizer.io.yaml_file import read_yaml
 from localizer.run_config import RUN_FLAT_KEYS, RunConfig, load_config
 from localizer.version import code_version
 
@@ -226,14 +226,7 @@ def load_spec(path: str | Path) -> Spec:
     LocalizerError
         For a missing file, invalid YAML, and everything :func:`parse_spec` refuses.
     """
-    path = Path(path)
-    try:
-        values = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise LocalizerError(f"{path}: no such spec file") from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
-        raise LocalizerError(f"{path}: cannot read the spec: {error}") from None
-    return parse_spec(values, str(path))
+    return parse_spec(read_yaml(path, "spec"), str(path))
 
 
 def _grid_points(grid: dict[str, list[Any]]) -> list[tuple[dict[str, Any], dict[str, Any]]]:

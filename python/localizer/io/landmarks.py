@@ -20,6 +20,7 @@ import yaml
 
 from localizer.core.landmarks import LandmarkMap
 from localizer.errors import LocalizerError
+from localizer.io.yaml_file import read_yaml
 
 KEYS = ("id", "x", "y")
 
@@ -55,18 +56,7 @@ def read_landmarks(path: str | Path) -> LandmarkMap:
         duplicate ids.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise LocalizerError(f"{path}: no such landmark file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise LocalizerError(f"{path}: cannot read landmarks: {error}") from None
-    try:
-        items = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
-        raise LocalizerError(f"{where}: not valid YAML: {getattr(error, 'problem', None) or error}") from None
+    items = read_yaml(path, "landmark")
     if not isinstance(items, list) or not items:
         raise LocalizerError(f"{path}: a landmark file is a non-empty YAML list of {{id, x, y}}")
     entries = [_entry(path, k, item) for k, item in enumerate(items)]

@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from PIL import Image
 
 from localizer.core.grid_map import Map
 from localizer.errors import LocalizerError
+from localizer.io.yaml_file import read_yaml
 
 # map_server's usual thresholds on occupancy probability (also used for .dat and plain images).
 DEFAULT_OCCUPIED_THRESH = 0.65
@@ -153,15 +153,7 @@ def _pose(value: Any, path: Path) -> tuple[float, float, float]:
 
 def _read_ros_yaml(path: Path) -> dict[str, Any]:
     """The fields of a map_server YAML file, image as a path resolved against the YAML's folder."""
-    try:
-        info = yaml.safe_load(_yaml_text(path))
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise LocalizerError(f"{where}: malformed YAML: {problem}") from None
-    except RecursionError:
-        raise LocalizerError(f"{path}: malformed YAML: nested too deeply") from None
+    info = read_yaml(path, "map")
     if not isinstance(info, dict):
         raise LocalizerError(f"{path}: expected a YAML mapping with image, resolution, origin")
     missing = [key for key in ("image", "resolution", "origin") if key not in info]
@@ -177,34 +169,6 @@ def _read_ros_yaml(path: Path) -> dict[str, Any]:
     if not image.is_file():
         raise LocalizerError(f"{path}: image file not found: {image}")
     return {**info, "image": image, "negate": bool(negate)}
-
-
-def _yaml_text(path: Path) -> str:
-    """A YAML file's text: UTF-8 (or UTF-16 / UTF-32 with a byte-order mark, as YAML allows).
-
-    Raises
-    ------
-    LocalizerError
-        Naming the line of the first byte that is not UTF-8 (a Latin-1 file, say).
-    """
-    try:
-        data = path.read_bytes()
-    except OSError as error:
-        raise LocalizerError(f"{path}: cannot read: {error.strerror or error}") from None
-    for bom, codec in ((b"\xff\xfe\x00\x00", "utf-32"), (b"\x00\x00\xfe\xff", "utf-32"), (b"\xff\xfe", "utf-16"),
-                       (b"\xfe\xff", "utf-16"), (b"\xef\xbb\xbf", "utf-8-sig")):
-        if data.startswith(bom):
-            break
-    else:
-        codec = "utf-8"
-    try:
-        return data.decode(codec)
-    except UnicodeDecodeError as error:
-        line = data[: error.start].count(b"\n") + 1
-        raise LocalizerError(
-            f"{path}:{line}: not {codec.upper().removesuffix('-SIG')} text (byte 0x{data[error.start]:02x}): "
-            "save the file as UTF-8"
-        ) from None
 
 
 def _image_occupancy(path: Path, negate: bool) -> np.ndarray:
