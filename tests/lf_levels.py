@@ -1,11 +1,35 @@
-"""The likelihood field kernel's quantization, written out for the tests: each beam's log p is
-taken to the nearest of 65536 evenly spaced levels between its value at max_dist and at 0."""
+"""The likelihood field written out for the tests: the distances its field holds (scipy's EDT),
+and its kernel's quantization (each beam's log p is taken to the nearest of 65536 evenly spaced
+levels between its value at max_dist and at 0)."""
 
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 LEVELS = 65536
+
+
+def surface_distance(blocking: np.ndarray) -> np.ndarray:
+    """Cells from each cell's centre to the surface of ``blocking`` (H, W): for a free cell to the
+    nearest point of a blocking cell's square, for a blocking one to the nearest point of a free
+    cell's square, the world outside the grid free; +inf in a free cell when nothing blocks.
+
+    Those nearest points lie on the lattice of half cells, (2H + 1, 2W + 1) points: scipy's EDT
+    there, to the points of the blocking squares and to those of the free squares.
+    """
+    if not blocking.any():
+        return np.full(blocking.shape, np.inf)
+    h, w = blocking.shape
+    on_blocking, on_free = np.zeros((2 * h + 1, 2 * w + 1), bool), np.zeros((2 * h + 1, 2 * w + 1), bool)
+    for dr in range(3):
+        for dc in range(3):  # a cell's square: the 3 x 3 lattice points around its centre
+            on_blocking[dr : dr + 2 * h : 2, dc : dc + 2 * w : 2] |= blocking
+            on_free[dr : dr + 2 * h : 2, dc : dc + 2 * w : 2] |= ~blocking
+    on_free[[0, -1], :] = on_free[:, [0, -1]] = True  # the grid's edge touches the world outside
+    to_free = ndimage.distance_transform_edt(~on_free)[1::2, 1::2] / 2
+    to_blocking = ndimage.distance_transform_edt(~on_blocking)[1::2, 1::2] / 2
+    return np.where(blocking, to_free, to_blocking)
 
 
 def log_p(d, *, sigma_hit: float, z_hit: float, z_rand: float, range_max: float):

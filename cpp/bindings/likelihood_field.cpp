@@ -15,27 +15,35 @@ namespace {
 
 const char* kClassDoc = R"(Likelihood field sensor model (Probabilistic Robotics 6.4; ROS AMCL's ``likelihood_field``).
 
-Holds, for every cell, the exact Euclidean distance from its centre to the centre of the nearest
-occupied cell (the squared distance in cells, capped just past ``max_dist``, as uint16: 2 bytes
-per cell). ``eval_sensor_model`` weighs particles against a scan through a second field of 2
+Holds, for every cell, the exact Euclidean distance from its centre to the surface of the
+occupied cells, the boundary between occupied and free cells: for a free cell to the nearest
+point of an occupied cell's square, for an occupied cell to the nearest point of a free cell's
+square (the world outside the grid is free). A free cell beside a wall and the wall cell beside
+it are both half a cell from the face between them; a cell deep inside a solid block is as far
+as it is deep. (ROS AMCL and Beluga measure between cell centres, to the nearest occupied cell:
+0 inside every wall cell, 1 cell in the free cell beside it, so a beam that ends on a wall's face
+scores best when it ends inside the wall, half a cell too deep, and the best pose is off the
+truth wherever walls face one way more than the other.) Stored as uint16, 2 bytes per cell, the
+rank of the exact distance among those up to ``max_dist``. ``eval_sensor_model`` weighs particles against a scan through a second field of 2
 bytes per cell made from it for the model's parameters (kept for the last ones): each cell's
 log-likelihood quantized to 65536 levels.
 
 Endpoints are treated as AMCL treats them: the cell holding a beam's endpoint is looked up; an
 endpoint off the map is at ``max_dist``; an endpoint in an unknown cell gets that cell's
-distance to the nearest occupied cell, like any other cell, unless ``unknown`` is given, which
+distance to the surface, like any other cell, unless ``unknown`` is given, which
 puts its unoccupied cells at ``max_dist`` (so that beams ending in unexplored space are not
 rewarded for being near a wall).
 
 Parameters
 ----------
 grid : OccupancyGrid
+    The obstacles (what rays stop at).
 max_dist : float
     Distance cap, metres (AMCL's ``laser_likelihood_max_dist``, default 2 m). At most 255 cells.
 unknown : array_like, shape (H, W), bool, optional
     Unknown cells, to be treated as ``max_dist`` away from any obstacle. Default: none.)";
 
-const char* kDistanceDoc = R"(Distance from each point's cell to the nearest occupied cell.
+const char* kDistanceDoc = R"(Distance from each point's cell to the obstacles' surface.
 
 Parameters
 ----------
@@ -45,8 +53,8 @@ points : array_like, shape (M, 2)
 Returns
 -------
 ndarray, shape (M,), float64
-    Metres from the centre of the cell holding each point to the centre of the nearest occupied
-    cell, capped at ``max_dist``; ``max_dist`` off the map and (with ``unknown``) in unknown
+    Metres from the centre of the cell holding each point to the surface (see the class), capped
+    at ``max_dist``; ``max_dist`` off the map and (with ``unknown``) in unknown
     cells; NaN for a non-finite point.)";
 
 const char* kSensorDoc = R"(Likelihood-field weight of one scan for each pose, fused: no (N, K) array.

@@ -52,6 +52,15 @@ void count_block(const FieldLookup& f, const LaserBlock& b, std::size_t count, c
   count_block_scalar(f, b, count, ex, ey, k, below, hits);
 }
 
+/// log p(d) of the model: p = z_hit * N(d; 0, sigma_hit) + z_rand / range_max, floored at the
+/// smallest normal double.
+double log_p(const LikelihoodFieldParams& p, double d) {
+  const double norm = p.z_hit / (std::sqrt(2.0 * kPi) * p.sigma_hit);
+  return std::log(std::max(norm * std::exp(-d * d / (2.0 * p.sigma_hit * p.sigma_hit)) +
+                               p.z_rand / p.range_max,
+                           std::numeric_limits<double>::min()));
+}
+
 std::string num(double v) {
   std::ostringstream s;
   s << v;
@@ -142,20 +151,33 @@ LikelihoodField::LikelihoodField(std::shared_ptr<const OccupancyGrid> grid, doub
   if (unknown_is_far_ && unknown.size() != n)
     throw std::invalid_argument("unknown must have the grid's " + std::to_string(n) +
                                 " cells, got " + std::to_string(unknown.size()));
-  // The first squared distance beyond max_dist: distances are sqrt of integers.
-  cap_ = std::uint16_t(std::floor(cells * cells) + 1.0);
-  const std::vector<float> dist = distance_transform(*grid_);
+  // The stored values are the ranks of the squared half-cell distances 4 d^2 (integers) that
+  // occur up to max_dist, so that 2 bytes hold them exactly: below 4 * 255^2 there are 15,111
+  // sums of two squares of odd numbers or 0, the only values 4 d^2 takes.
+  const double beyond = std::floor(4.0 * cells * cells) + 1.0;  // the first 4 d^2 past max_dist
+  const std::vector<double> sq = surface_distance_transform(*grid_);
   const std::vector<std::uint8_t>& occupied = grid_->cells();
+  std::vector<std::uint32_t> quarter(n);  // 4 d^2, `beyond` for anything past max_dist
+  std::vector<char> seen(std::size_t(beyond), 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t q = sq[i] < beyond ? std::uint32_t(sq[i]) : std::uint32_t(beyond);  // +inf too
+    if (unknown_is_far_ && unknown[i] && !occupied[i]) q = std::uint32_t(beyond);
+    quarter[i] = q;
+    if (q < beyond) seen[q] = 1;
+  }
+  std::vector<std::uint16_t> rank(std::size_t(beyond) + 1);
+  for (std::size_t q = 0; q < seen.size(); ++q) {
+    if (!seen[q]) continue;
+    rank[q] = std::uint16_t(distances_.size());
+    distances_.push_back(std::min(0.5 * std::sqrt(double(q)) * res, max_dist_));
+  }
+  cap_ = std::uint16_t(distances_.size());
+  rank.back() = cap_;
+  distances_.push_back(max_dist_);
   std::vector<std::uint16_t> values(n);
   std::size_t r0 = h, r1 = 0, c0 = w, c1 = 0;  // the rows and columns of values below the cap
   for (std::size_t i = 0; i < n; ++i) {
-    // The EDT's float is the square root of an integer; squared and rounded it is that integer
-    // again (exact below 2^22, and anything past kMaxCells + 1 cells is capped anyway).
-    const double d = dist[i];
-    double q = cap_;
-    if (d <= kMaxCells + 1.0) q = std::min(std::round(d * d), q);  // +inf (no obstacle) fails
-    if (unknown_is_far_ && unknown[i] && !occupied[i]) q = cap_;
-    values[i] = std::uint16_t(q);
+    values[i] = rank[quarter[i]];
     if (values[i] == cap_) continue;
     r0 = std::min(r0, i / w), r1 = std::max(r1, i / w + 1);
     c0 = std::min(c0, i % w), c1 = std::max(c1, i % w + 1);
@@ -189,16 +211,8 @@ std::size_t LikelihoodField::memory_bytes() const {
 
 std::vector<double> LikelihoodField::log_likelihoods(const LikelihoodFieldParams& p) const {
   check_params(p);
-  const double res = grid_->resolution();
-  const double norm = p.z_hit / (std::sqrt(2.0 * kPi) * p.sigma_hit);
-  const double inv_two_var = 1.0 / (2.0 * p.sigma_hit * p.sigma_hit);
-  const double rand = p.z_rand / p.range_max;
-  std::vector<double> table(std::size_t(cap_) + 1);
-  for (std::size_t q = 0; q < table.size(); ++q) {
-    const double d = q == cap_ ? max_dist_ : std::min(std::sqrt(double(q)) * res, max_dist_);
-    table[q] = std::log(std::max(norm * std::exp(-d * d * inv_two_var) + rand,
-                                 std::numeric_limits<double>::min()));
-  }
+  std::vector<double> table(distances_.size());
+  for (std::size_t q = 0; q < table.size(); ++q) table[q] = log_p(p, distances_[q]);
   return table;
 }
 
@@ -213,9 +227,9 @@ std::shared_ptr<const LikelihoodField::LogField> LikelihoodField::log_field_for(
   // Built unlocked (about 1 ms on a 1300 x 1300 grid): other callers need not wait for it.
   const std::vector<double> table = log_likelihoods(p);
   auto made = std::make_shared<LogField>();
-  const auto [lo, hi] = std::minmax_element(table.begin(), table.end());
-  made->lo = *lo;
-  made->step = (*hi - *lo) / (kLevels - 1);
+  // From log p(max_dist), the last value's, to log p(0), whichever distances the field holds.
+  made->lo = table.back();
+  made->step = (log_p(p, 0.0) - made->lo) / (kLevels - 1);
   std::vector<std::uint16_t> codes(table.size(), 0);
   if (made->step > 0.0)
     for (std::size_t q = 0; q < table.size(); ++q)
@@ -231,15 +245,13 @@ std::shared_ptr<const LikelihoodField::LogField> LikelihoodField::log_field_for(
 }
 
 void LikelihoodField::distance(const double* xy, std::size_t m, double* out) const {
-  const double res = grid_->resolution();
   for (std::size_t i = 0; i < m; ++i) {
     const double x = xy[2 * i], y = xy[2 * i + 1];
     if (!std::isfinite(x) || !std::isfinite(y)) {
       out[i] = kNaN;
       continue;
     }
-    const std::uint16_t q = field_[index_of(x, y)];
-    out[i] = q == cap_ ? max_dist_ : std::min(std::sqrt(double(q)) * res, max_dist_);
+    out[i] = distances_[field_[index_of(x, y)]];
   }
 }
 
@@ -337,11 +349,10 @@ void LikelihoodField::eval_sensor_model(const double* poses, std::size_t n, cons
 
 std::uint16_t LikelihoodField::first_not_below(double distance) const {
   // The same distance as `distance` reports, so that its numbers predict the counts exactly.
-  const double res = grid_->resolution();
   // Nothing at max_dist explains a beam, off the map included: min(distance, max_dist).
   const double limit = std::min(distance, max_dist_);
   std::uint16_t q = 0;
-  while (q < cap_ && std::min(std::sqrt(double(q)) * res, max_dist_) < limit) ++q;
+  while (q < cap_ && distances_[q] < limit) ++q;
   return q;
 }
 

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 import rangelib
 from drives import drive_records, room_map, true_drive, write_drive
-from lf_levels import assert_within_levels, half_level
+from lf_levels import assert_within_levels, half_level, surface_distance
 from lf_levels import log_p as lf_log_p
 from PIL import Image
-from scipy import ndimage
 
 from localizer.cli import main
 from localizer.core.casters import RayCasting
@@ -34,10 +33,8 @@ def model(map: Map, max_range: float = 10.0, **params) -> LikelihoodFieldModel:
 
 
 def numpy_weights(map: Map, poses, ranges, angles, mount, p: LikelihoodFieldParams, max_range: float) -> np.ndarray:
-    """The formula, from scipy's distance transform to the obstacles' contour."""
-    blocking = map.grid.occupied
-    contour = blocking & ndimage.binary_dilation(~blocking, np.ones((3, 3)), border_value=1)
-    distance = ndimage.distance_transform_edt(~contour) * map.resolution
+    """The formula, from scipy's distance transform to the surface of what rays stop at."""
+    distance = surface_distance(map.grid.occupied) * map.resolution
     keep = np.isfinite(ranges) & (ranges < max_range)
     laser = compose(poses, mount)
     beam = laser[:, 2:3] + angles[keep]
@@ -57,7 +54,7 @@ def test_the_registry_builds_it_from_its_section():
     assert isinstance(pf.sensor_model, LikelihoodFieldModel) and pf.sensor_model.field.max_dist == 2.0
 
 
-def test_weights_are_the_formula_on_the_contour_of_what_rays_stop_at():
+def test_weights_are_the_formula_on_the_surface_of_what_rays_stop_at():
     map = room_map()
     rng = np.random.default_rng(4)
     poses = np.c_[rng.uniform(-1.5, 11.5, 200), rng.uniform(-1.5, 7.5, 200), rng.uniform(-np.pi, np.pi, 200)]
@@ -87,10 +84,10 @@ def test_an_endpoint_deep_inside_a_solid_block_is_no_hit():
         return float(np.log(p.z_hit * np.exp(-0.5 * (d / p.sigma_hit) ** 2) / (np.sqrt(2 * np.pi) * p.sigma_hit) + p.z_rand / 10.0))
 
     level = half_level(p.max_dist, sigma_hit=p.sigma_hit, z_hit=p.z_hit, z_rand=p.z_rand, range_max=10.0)
-    assert surface == pytest.approx(log_p(0.0), abs=level)  # the endpoint at x = 2.0 lies in a face cell
-    # At x = 3.5 the endpoint's cell (centre 3.525, 2.525) is 0.95 m from the nearest face cell
-    # (the far face's, centre x = 4.475), not 0 as from the cell it lies in.
-    assert deep == pytest.approx(log_p(0.95), abs=level) and deep < surface - 5
+    assert surface == pytest.approx(log_p(0.025), abs=level)  # x = 2.0: a face cell, half a cell deep
+    # At x = 3.5 the endpoint's cell (centre 3.525, 2.525) is 0.975 m from the nearest face (the
+    # far one, x = 4.5), not 0 as from the cell it lies in.
+    assert deep == pytest.approx(log_p(0.975), abs=level) and deep < surface - 5
 
 
 def test_bad_parameters_are_clear_errors():
@@ -157,6 +154,6 @@ def test_an_endpoint_in_unknown_space_is_far_only_with_unknown_is_far():
     terms = dict(sigma_hit=p.sigma_hit, z_hit=p.z_hit, z_rand=p.z_rand, range_max=10.0)
     bound = half_level(p.max_dist, **terms)  # the kernel's quantization of log p, one beam
 
-    # The endpoint's cell (centre x 2.925) is 0.1 m from the wall's (centre 3.025).
-    assert near == pytest.approx(float(lf_log_p(0.1, **terms)), abs=bound)
+    # The endpoint's cell (centre x 2.925) is 0.075 m from the wall's face (x = 3.0).
+    assert near == pytest.approx(float(lf_log_p(0.075, **terms)), abs=bound)
     assert far == pytest.approx(float(lf_log_p(p.max_dist, **terms)), abs=bound)

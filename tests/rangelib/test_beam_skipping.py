@@ -7,7 +7,7 @@ import pytest
 from scipy import ndimage
 
 import rangelib
-from lf_levels import assert_within_levels
+from lf_levels import assert_within_levels, surface_distance
 
 PARAMS = dict(sigma_hit=0.2, z_hit=0.9, z_rand=0.1, range_max=6.0)
 RES, ORIGIN, MAX_DIST = 0.1, (1.0, -2.0, 0.3), 1.0
@@ -25,8 +25,8 @@ def room(shape=(60, 70), seed=0):
 
 
 def cell_field(occ):
-    """Distance of each cell to the nearest occupied one, metres, capped at MAX_DIST (scipy)."""
-    return np.minimum(ndimage.distance_transform_edt(~occ) * RES, MAX_DIST)
+    """Distance of each cell to the obstacles' surface, metres, capped at MAX_DIST (scipy)."""
+    return np.minimum(surface_distance(occ) * RES, MAX_DIST)
 
 
 def endpoint_distances(poses, angles, ranges, field):

@@ -1,4 +1,5 @@
-"""The likelihood field: distances against scipy's EDT, weights against a numpy reference."""
+"""The likelihood field: distances to the surface against scipy's EDT and by brute force,
+weights against a numpy reference, and the best pose of noiseless scans at the truth."""
 
 from __future__ import annotations
 
@@ -6,11 +7,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import ndimage
-
 import rangelib
 
-from lf_levels import assert_within_levels, half_level, log_p
+from lf_levels import assert_within_levels, half_level, log_p, surface_distance
 from shared_data import DATA
 
 BASEMENT = DATA / "mit-stata" / "basement_fixed.map.yaml"
@@ -40,7 +39,7 @@ def world_to_cell(points, resolution, origin):
 
 
 def reference_field(occ, resolution, max_dist, unknown=None):
-    d = np.minimum(ndimage.distance_transform_edt(~occ) * resolution, max_dist)
+    d = np.minimum(surface_distance(occ) * resolution, max_dist)
     if unknown is not None:
         d[unknown & ~occ] = max_dist
     return d
@@ -112,7 +111,7 @@ def basement(basement_map):
 
 @pytest.mark.parametrize("max_dist", [0.05, 0.35, 2.0, 25.0])
 @pytest.mark.parametrize("with_unknown", [False, True])
-def test_distance_is_scipys_edt_at_each_cell(small, max_dist, with_unknown):
+def test_distance_is_the_reference_at_each_cell(small, max_dist, with_unknown):
     occ, unknown, res, origin, grid = small
     mask = unknown if with_unknown else None
     lf = rangelib.LikelihoodField(grid, max_dist=max_dist, unknown=mask)
@@ -242,7 +241,7 @@ def test_endpoints_off_the_map_and_in_unknown_cells_are_at_max_dist():
     grid = rangelib.OccupancyGrid(occ, 1.0)
     kw = dict(sigma_hit=1.0, z_hit=1.0, z_rand=0.0, range_max=100.0)
     far = np.log(np.exp(-(3.0**2) / 2) / np.sqrt(2 * np.pi))
-    for mask, d in ((None, 2.0), (unknown, 3.0)):
+    for mask, d in ((None, 1.5), (unknown, 3.0)):  # 1.5: to the face of cell (5, 5)
         lf = rangelib.LikelihoodField(grid, 3.0, unknown=mask)
         # From the centre of cell (5, 7): a beam of length 0 stays there; one of 50 m leaves the map.
         w = lf.eval_sensor_model([[7.5, 5.5, 0.0]], [0.0, 0.0], [0.0, 50.0], **kw)[0]
@@ -313,7 +312,8 @@ def test_a_beam_is_within_half_a_level_of_its_log_p_and_on_a_level(kw):
     lf = rangelib.LikelihoodField(grid, 2.0)
     cells = np.arange(0, 50)
     got = one_beam_weights(lf, grid, cells, kw)
-    expected = log_p(np.minimum(cells * 0.05, 2.0), **kw)
+    # The wall is the grid's last column: its centre is half a cell from either face.
+    expected = log_p(np.minimum(np.abs(cells - 0.5) * 0.05, 2.0), **kw)
     half = half_level(2.0, **kw)
     assert np.isfinite(got).all()
     assert np.abs(got - expected).max() <= half * (1 + 1e-9)

@@ -1,6 +1,6 @@
 // The likelihood field sensor model (Probabilistic Robotics 6.4; ROS AMCL's `likelihood_field`):
-// the distance from each cell to the nearest occupied cell, stored once, and the fused kernel
-// that weighs particles against a scan through it.
+// the distance from each cell to the obstacles' surface, stored once, and the fused kernel that
+// weighs particles against a scan through it.
 #pragma once
 
 #include "rangelib/grid.hpp"
@@ -48,11 +48,19 @@ struct BeamSkipResult {
 
 /// The distance field of an occupancy grid and the likelihood field model over it.
 ///
-/// Each cell holds the squared distance, in cells, from its centre to the centre of the nearest
-/// occupied cell (the exact Euclidean distance transform of edt.hpp, which is integer when
-/// squared), as uint16 capped at `cap()`: the first squared distance beyond `max_dist`. That is
-/// 2 bytes per cell, exact, and independent of the model's parameters. So max_dist is at most
-/// kMaxCells cells.
+/// Each cell holds its distance d from its centre to the surface of the occupied cells (the
+/// boundary between occupied and free cells; surface_distance_transform of edt.hpp, exact): for
+/// a free cell to the nearest occupied cell's square, for an occupied cell to the nearest free
+/// cell's square, the world outside the grid free. ROS AMCL and Beluga measure from a cell's
+/// centre to the nearest occupied cell's centre instead, 0 in every occupied cell and 1 cell in
+/// the free cell beside a wall: a beam that ends on a wall's face (the map's surface) scores
+/// best when it ends inside the wall cell, so the best pose is off the truth by up to a cell
+/// wherever walls face one way more than the other. The surface distance is symmetric about the
+/// face (half a cell on either side), and, measured from inside too, leaves an endpoint deep in
+/// a solid block as far from a surface as it is deep, not a perfect hit. Stored as uint16: the
+/// rank of 4 d^2 (an integer) among the values up to `max_dist` that occur, `cap()` for any
+/// beyond it (2 bytes per cell, exact, independent of the model's parameters; the distance of
+/// each rank is kept beside the field). max_dist is at most kMaxCells cells.
 ///
 /// The weights come from a second field of 2 bytes per cell made from it for the model's
 /// parameters (kept for the last ones: a filter weighs every scan with the same): each cell's
@@ -67,15 +75,15 @@ struct BeamSkipResult {
 ///
 /// Endpoints as AMCL treats them: the cell that holds the endpoint is looked up (its centre's
 /// distance); an endpoint off the map is at max_dist (the grid's far edges count as off it, as
-/// in AMCL); an unknown cell is like any other cell (its distance to the nearest occupied
-/// cell), unless an unknown mask was given, which puts the mask's unoccupied cells at max_dist.
+/// in AMCL); an unknown cell is like any other cell (its distance to the surface), unless an
+/// unknown mask was given, which puts the mask's unoccupied cells at max_dist.
 ///
 /// The likelihood of a scan is the book's product over beams, not AMCL's (and Beluga's) sum of
 /// p^3 per beam: that sum is a heuristic that is not a likelihood and flattens as beams are
 /// added; the product is one, and `squash` tempers it for beams that are not independent.
 class LikelihoodField {
  public:
-  /// Longest max_dist in cells: its squared distances, plus one, must fit in uint16.
+  /// Longest max_dist in cells: the distinct distances up to it, plus one, must fit in uint16.
   static constexpr int kMaxCells = 255;
   /// Levels of a quantized log-likelihood.
   static constexpr int kLevels = 65536;
@@ -90,7 +98,8 @@ class LikelihoodField {
   const std::shared_ptr<const OccupancyGrid>& grid_ptr() const { return grid_; }
   double max_dist() const { return max_dist_; }
   bool unknown_is_far() const { return unknown_is_far_; }
-  /// The stored value of a distance beyond max_dist (and of off-map and masked endpoints).
+  /// The stored value of a distance beyond max_dist (and of off-map and masked endpoints), the
+  /// largest: stored values rank the distances.
   std::uint16_t cap() const { return cap_; }
   /// The distance field's bytes and, once a weight has been asked for, the log-likelihood
   /// field's.
@@ -98,8 +107,9 @@ class LikelihoodField {
   /// Index of the stored value of world point (x, y) (finite), the ring's for off-grid points.
   std::size_t index_of(double x, double y) const;
 
-  /// out[i] = distance in metres from world point (xy[2i], xy[2i+1])'s cell to the nearest
-  /// occupied cell, capped at max_dist; max_dist off the map; NaN for a non-finite point.
+  /// out[i] = distance in metres from the centre of world point (xy[2i], xy[2i+1])'s cell to the
+  /// surface (see the class), capped at max_dist; max_dist off the map; NaN for a non-finite
+  /// point.
   void distance(const double* xy, std::size_t m, double* out) const;
 
   /// The likelihood field model (Probabilistic Robotics 6.4, table 6.3) of one scan for each
@@ -136,8 +146,8 @@ class LikelihoodField {
                                    double* out, std::uint8_t* skipped, int threads) const;
 
   /// log p of each stored value q = 0 .. cap(): p = z_hit * N(d; 0, sigma_hit) +
-  /// z_rand / range_max, d = min(sqrt(q) * resolution, max_dist) (d = max_dist at cap()),
-  /// p floored at the smallest normal double; exact, before quantization.
+  /// z_rand / range_max, d the stored value's distance (max_dist at cap()), p floored at the
+  /// smallest normal double; exact, before quantization.
   std::vector<double> log_likelihoods(const LikelihoodFieldParams& params) const;
 
  private:
@@ -161,6 +171,7 @@ class LikelihoodField {
   double max_dist_;
   bool unknown_is_far_;
   std::uint16_t cap_;
+  std::vector<double> distances_;  // metres, of each stored value 0 .. cap_
   // hb_ x wb_ values, row-major: the smallest box of grid cells that holds every value below
   // cap() (the cell at grid column col0_, row row0_ first) inside a ring of cap() (see
   // FieldLookup), then one of padding so that a 32-bit gather of the last value stays inside.

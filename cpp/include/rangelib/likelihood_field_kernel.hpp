@@ -13,7 +13,7 @@
 
 namespace rangelib {
 
-/// What the inner loop reads: a uint16 per cell (a squared cell distance, capped, or a
+/// What the inner loop reads: a uint16 per cell (a distance's rank, capped, or a
 /// quantized log-likelihood) of the grid with a ring of one cell around it that holds the
 /// value of a point off the map, row-major, `wb` = W + 2 columns and `hb` = H + 2 rows.
 /// Coordinates are biased by one cell so that grid cell (r, c) is ring cell (r + 1, c + 1):

@@ -1,17 +1,25 @@
 """The likelihood field sensor model (Probabilistic Robotics section 6.4; AMCL's ``likelihood_field``).
 
-Each beam's endpoint, seen from the particle, is scored by its distance ``d`` to the nearest
-occupied cell: ``p = z_hit N(d; 0, sigma_hit) + z_rand / range_max``, ``d`` capped at
+Each beam's endpoint, seen from the particle, is scored by the distance ``d`` of its cell to the
+obstacles' surface: ``p = z_hit N(d; 0, sigma_hit) + z_rand / range_max``, ``d`` capped at
 ``max_dist``; readings at or beyond the range cap are skipped. No ray is cast: rangelib's
 :class:`rangelib.LikelihoodField` stores the exact (Euclidean) distance field and evaluates the
 scan in one fused, threaded pass, through each cell's ``log p`` quantized to 65536 levels (off
-by at most 1/131070 of the span from ``log p(0)`` to ``log p(max_dist)`` per beam). The obstacles are those rays stop at (``Map.grid``: occupied
-cells, and unknown ones when the map's unknown cells block, its default), so that the field
-and the beam model see one world; and the distance is to their contour, the obstacle cells
-that touch a cell rays cross (or the world outside the grid), not to any obstacle cell: an
-endpoint deep inside a solid region (a block of unknown space, a filled obstacle) is as far
-from a surface as it is deep, where a field of every obstacle cell would score it a perfect
-hit. As in AMCL, an endpoint off the map is ``max_dist`` from everything, and an endpoint in an
+by at most 1/131070 of the span from ``log p(0)`` to ``log p(max_dist)`` per beam). The
+obstacles are those rays stop at (``Map.grid``: occupied cells, and unknown ones when the map's
+unknown cells block, its default), so that the field and the beam model see one world.
+
+The surface is the boundary between obstacle cells and cells rays cross (the world outside the
+grid counts as crossable): a free cell's ``d`` is from its centre to the nearest obstacle cell's
+square, an obstacle cell's from its centre to the nearest free cell's square. A beam that ends on
+a wall's face, where a ray stops, scores the same (half a cell) whether it ends just before or
+just behind the face, so the best pose is the true one. AMCL and Beluga measure between cell
+centres to the nearest occupied cell instead: 0 inside a wall cell, a cell before it, so the best
+pose puts the endpoints inside the walls, off the truth by up to a cell wherever walls face one
+way more than the other (on the simulation table, 4-6 cm on 5-10 cm cells with noiseless
+readings). And an endpoint deep inside a solid region (a block of unknown space, a filled
+obstacle) is as far from a surface as it is deep, where a field of every obstacle cell would
+score it a perfect hit. As in AMCL, an endpoint off the map is ``max_dist`` from everything, and an endpoint in an
 unknown cell that does not block is scored by its distance like any other (``unknown_is_far``
 scores it as ``max_dist`` instead). The weight is the book's product over
 beams with a ``squash`` exponent (AMCL and Beluga sum ``p^3`` instead, a heuristic).
@@ -23,7 +31,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import ndimage
 
 import rangelib
 from localizer.core.casters import RayCasting
@@ -68,7 +75,7 @@ class LikelihoodFieldModel:
     Parameters
     ----------
     map : Map
-        Distances are to the contour of the cells of ``map.grid`` (what rays stop at).
+        Distances are to the surface of the cells of ``map.grid`` (what rays stop at).
     params : LikelihoodFieldParams
     max_range : float
         The model's range cap, metres: readings at or beyond it are skipped; ``z_rand`` is
@@ -90,13 +97,9 @@ class LikelihoodFieldModel:
         self.threads = ray_casting.threads
         self.squash = params.squash
         self.sigma_hit = params.sigma_hit or derived_sigma_hit(params.range_noise, map.resolution)
-        blocking = map.grid.occupied
-        # Obstacle cells next to a crossable cell (the world outside the grid is empty).
-        contour = blocking & ndimage.binary_dilation(~blocking, np.ones((3, 3), bool), border_value=1)
-        surfaces = rangelib.OccupancyGrid(contour, map.resolution, map.origin)
         try:
             self.field = rangelib.LikelihoodField(
-                surfaces, params.max_dist, unknown=map.unknown if params.unknown_is_far else None
+                map.grid, params.max_dist, unknown=map.unknown if params.unknown_is_far else None
             )
         except ValueError as error:
             raise LocalizerError(f"cannot build the likelihood field: {error}") from None
@@ -124,6 +127,12 @@ class LikelihoodFieldModel:
         ndarray, shape (N,), float64
             ``squash * sum_k log p_k``; NaN for a non-finite pose.
         """
+        return self._evaluate(poses, ranges, angles, laser_pose, out)
+
+    def _evaluate(
+        self, poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray, laser_pose: np.ndarray, out: np.ndarray | None, **extra: Any
+    ) -> np.ndarray:
+        """The kernel's call of :meth:`log_weights`, with ``extra`` keyword arguments (beam skipping's)."""
         p = self.params
         return self.field.eval_sensor_model(
             np.ascontiguousarray(poses, dtype=float),
@@ -138,4 +147,5 @@ class LikelihoodFieldModel:
             log=True,
             threads=self.threads,
             out=out,
+            **extra,
         )

@@ -4,12 +4,12 @@ The likelihood field (:mod:`localizer.core.sensors.likelihood_field`, same param
 weights), plus AMCL's ``do_beamskip``: a beam that most particles cannot explain is left out of
 every particle's weight, since it most likely hit something the map does not have (a person, a
 parked cart, a moved box). A particle explains a beam when the beam's endpoint, seen from it, is
-closer than ``beam_skip_distance`` to an obstacle of the map (and closer than ``max_dist``: an
-endpoint off the map explains nothing). A beam is kept when more than ``beam_skip_threshold`` of
-the particles explain it. When at least ``beam_skip_error_threshold`` of the beams would be
-skipped, the filter is probably in the wrong place and every beam is kept, so that the scan can
-still pull it away. The counts and the sum run in rangelib's fused kernel (two passes over the
-particles, no N x K array).
+closer than ``beam_skip_distance`` to the surface of the map's obstacles, the distance the field
+scores it by (and closer than ``max_dist``: an endpoint off the map explains nothing). A beam is
+kept when more than ``beam_skip_threshold`` of the particles explain it. When at least
+``beam_skip_error_threshold`` of the beams would be skipped, the filter is probably in the wrong
+place and every beam is kept, so that the scan can still pull it away. The counts and the sum
+run in rangelib's fused kernel (two passes over the particles, no N x K array).
 
 The weight is the likelihood field's product over the kept beams (with its ``squash``), not
 AMCL's ``exp`` of a sum of logs of an unnormalized Gaussian: the same up to a constant per beam.
@@ -85,45 +85,14 @@ class LikelihoodFieldProbModel(LikelihoodFieldModel):
     def log_weights(
         self, poses: np.ndarray, ranges: np.ndarray, angles: np.ndarray, laser_pose: np.ndarray, out: np.ndarray | None = None
     ) -> np.ndarray:
-        """Log-weights of each particle given one scan, over the beams that are kept.
+        """:meth:`LikelihoodFieldModel.log_weights <localizer.core.sensors.likelihood_field.LikelihoodFieldModel.log_weights>` over the beams that are kept.
 
-        Parameters
-        ----------
-        poses : ndarray, shape (N, 3)
-            Robot-centre poses, metres and radians, world frame.
-        ranges : array_like, shape (K,)
-            Measured ranges, metres (NaN = no reading; at or beyond the cap: skipped).
-        angles : array_like, shape (K,)
-            Beam angles relative to the laser heading, radians.
-        laser_pose : array_like, shape (3,)
-            The laser's mount pose in the robot frame, metres and radians.
-        out : ndarray, shape (N,), float64, optional
-            Array to fill.
-
-        Returns
-        -------
-        ndarray, shape (N,), float64
-            ``squash * sum of log p_k`` over the kept beams; NaN for a non-finite pose.
+        Sets :attr:`skipped` and :attr:`beams_weighed`; the result is ``squash * sum of log p_k``
+        over the kept beams, shape (N,), NaN for a non-finite pose.
         """
-        p = self.params
         ranges = np.ascontiguousarray(ranges, dtype=float)
         self.skipped = np.zeros(len(ranges), bool)
-        weights = self.field.eval_sensor_model(
-            np.ascontiguousarray(poses, dtype=float),
-            np.ascontiguousarray(angles, dtype=float),
-            ranges,
-            sigma_hit=self.sigma_hit,
-            z_hit=p.z_hit,
-            z_rand=p.z_rand,
-            range_max=self.max_range,
-            laser_pose=tuple(float(v) for v in laser_pose),
-            squash=p.squash,
-            log=True,
-            threads=self.threads,
-            out=out,
-            beam_skip=p.beam_skip(),
-            skipped=self.skipped,
-        )
+        weights = self._evaluate(poses, ranges, angles, laser_pose, out, beam_skip=self.params.beam_skip(), skipped=self.skipped)
         with np.errstate(invalid="ignore"):
             used = (ranges >= 0) & (ranges < self.max_range)
         self.beams_weighed = int(used.sum() - self.skipped.sum())
