@@ -13,16 +13,17 @@ The surface is the boundary between obstacle cells and cells rays cross (the wor
 grid counts as crossable): a free cell's ``d`` is from its centre to the nearest obstacle cell's
 square, an obstacle cell's from its centre to the nearest free cell's square. A beam that ends on
 a wall's face, where a ray stops, scores the same (half a cell) whether it ends just before or
-just behind the face, so the best pose is the true one. AMCL and Beluga measure between cell
-centres to the nearest occupied cell instead: 0 inside a wall cell, a cell before it, so the best
-pose puts the endpoints inside the walls, off the truth by up to a cell wherever walls face one
-way more than the other (on the simulation table, 4-6 cm on 5-10 cm cells with noiseless
-readings). And an endpoint deep inside a solid region (a block of unknown space, a filled
-obstacle) is as far from a surface as it is deep, where a field of every obstacle cell would
-score it a perfect hit. As in AMCL, an endpoint off the map is ``max_dist`` from everything, and an endpoint in an
-unknown cell that does not block is scored by its distance like any other (``unknown_is_far``
-scores it as ``max_dist`` instead). The weight is the book's product over
-beams with a ``squash`` exponent (AMCL and Beluga sum ``p^3`` instead, a heuristic).
+just behind the face, so the likelihood is symmetric about the true pose. AMCL and Beluga
+measure between cell centres to the nearest occupied cell instead: 0 inside a wall cell, a cell
+in the free cell before it, so the best fit puts the endpoints inside the walls, off the truth
+by up to a cell wherever walls face one way more than the other (on the simulation table,
+3.8-7.2 cm on 5-10 cm cells with noiseless readings; 0.8-6.2 cm to the surface). And an endpoint
+deep inside a solid region (a block of unknown space, a filled obstacle) is as far from a surface
+as it is deep, where a field of every obstacle cell would score it a perfect hit. As in AMCL, an
+endpoint off the map is ``max_dist`` from everything, and an endpoint in an unknown cell that
+does not block is scored by its distance like any other (``unknown_is_far`` scores it as
+``max_dist`` instead). The weight is the book's product over beams with a ``squash`` exponent
+(AMCL and Beluga sum ``p^3`` instead, a heuristic).
 """
 
 from __future__ import annotations
