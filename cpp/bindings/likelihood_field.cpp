@@ -24,15 +24,15 @@ as it is deep. (ROS AMCL and Beluga measure between cell centres, to the nearest
 0 inside every wall cell, 1 cell in the free cell beside it, so a beam that ends on a wall's face
 scores best when it ends inside the wall, half a cell too deep, and the best pose is off the
 truth wherever walls face one way more than the other.) Stored as uint16, 2 bytes per cell, the
-rank of the exact distance among those up to ``max_dist``. ``eval_sensor_model`` weighs particles against a scan through a second field of 2
-bytes per cell made from it for the model's parameters (kept for the last ones): each cell's
-log-likelihood quantized to 65536 levels.
+rank of the exact distance among those up to ``max_dist``. ``eval_sensor_model`` weighs
+particles against a scan through a second field of 2 bytes per cell made from it for the model's
+parameters (kept for the last ones): each cell's log-likelihood quantized to 65536 levels.
 
 Endpoints are treated as AMCL treats them: the cell holding a beam's endpoint is looked up; an
 endpoint off the map is at ``max_dist``; an endpoint in an unknown cell gets that cell's
-distance to the surface, like any other cell, unless ``unknown`` is given, which
-puts its unoccupied cells at ``max_dist`` (so that beams ending in unexplored space are not
-rewarded for being near a wall).
+distance to the surface, like any other cell, unless ``unknown`` is given, which puts its
+unoccupied cells at ``max_dist`` (so that beams ending in unexplored space are not rewarded for
+being near a wall).
 
 Parameters
 ----------
@@ -54,8 +54,8 @@ Returns
 -------
 ndarray, shape (M,), float64
     Metres from the centre of the cell holding each point to the surface (see the class), capped
-    at ``max_dist``; ``max_dist`` off the map and (with ``unknown``) in unknown
-    cells; NaN for a non-finite point.)";
+    at ``max_dist``; ``max_dist`` off the map and (with ``unknown``) in unknown cells; NaN for a
+    non-finite point.)";
 
 const char* kSensorDoc = R"(Likelihood-field weight of one scan for each pose, fused: no (N, K) array.
 

@@ -61,7 +61,7 @@ def plot_residuals(path: str | Path, fit: Fit, data: tuple[np.ndarray, ...], *, 
         spans = [(0.0, residual.max()), (0.0, min(6 * mixture.sigma_hit, residual.max()))]
         label = "endpoint's distance to the nearest obstacle, m"
         legend = f"histogram ({len(residual)} endpoints)"
-        # The field's distances come in steps of the smallest, half a cell: bins centred on its multiples.
+        # The field's smallest distance is half a cell: bins that wide, centred on its multiples.
         cell = float(residual[residual > 0].min())
     for ax, (low, high), scale in zip(axes, spans, ("log", "linear")):
         edges = np.linspace(low, high, BINS + 1) if cell is None else np.concatenate([[0.0], np.arange(0.5, high / cell + 1) * cell])
