@@ -88,3 +88,18 @@ def test_noiseless_scans_put_the_estimate_at_the_truth(res):
         w = np.exp(log_w - log_w.max())
         offset = np.array([dx @ w, dy @ w]) / w.sum() / res
         assert np.abs(offset).max() < 0.15, (truth, offset)
+
+
+def test_at_the_longest_max_dist_every_distance_keeps_its_own_value():
+    """255 cells around one occupied cell: over 10,000 distinct distances, each exact in 2 bytes."""
+    occ = np.zeros((521, 521), bool)
+    occ[260, 260] = True
+    res = 0.0625  # a power of 2: 255 * res / res is 255 exactly
+    lf = rangelib.LikelihoodField(rangelib.OccupancyGrid(occ, res), 255 * res)
+    rows, cols = np.mgrid[0:521, 0:521]
+    gap = np.hypot(np.maximum(np.abs(cols - 260) - 0.5, 0), np.maximum(np.abs(rows - 260) - 0.5, 0))
+    gap[260, 260] = 0.5  # the cell itself: half a cell from the free cells around it
+    expected = np.minimum(gap * res, 255 * res).ravel()
+    got = lf.distance(np.c_[(cols.ravel() + 0.5) * res, (rows.ravel() + 0.5) * res])
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0)
+    assert len(np.unique(got)) > 10_000
