@@ -47,8 +47,19 @@ set_source_files_properties(cpp/src/angle_bins.cpp PROPERTIES COMPILE_OPTIONS -f
 # No FMA contraction: its vector and scalar paths must give the same bits in every build (the
 # FMAs it needs it asks for).
 set_source_files_properties(cpp/src/likelihood_field.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-# Its Box-Muller square roots vectorize only without errno (their arguments are never negative).
-set_source_files_properties(cpp/src/filter_core.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+# Its Box-Muller square roots vectorize only without errno (their arguments are never negative),
+# its floors only without -ftrapping-math; its batches of Philox blocks, sines and cosines run
+# fastest in the widest vectors (nothing without AVX-512; no option here changes a value).
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-mprefer-vector-width=512 RANGELIB_HAS_VECTOR_WIDTH)
+set(filter_core_options -fno-math-errno -fno-trapping-math)
+if(RANGELIB_HAS_VECTOR_WIDTH)
+  list(APPEND filter_core_options -mprefer-vector-width=512)
+endif()
+set_source_files_properties(cpp/src/filter_core.cpp PROPERTIES COMPILE_OPTIONS "${filter_core_options}")
+# Their per-particle loops (buckets, systematic positions) vectorize only without -ftrapping-math.
+list(REMOVE_ITEM filter_core_options -fno-math-errno)
+set_source_files_properties(cpp/src/clusters.cpp cpp/src/resampling.cpp PROPERTIES COMPILE_OPTIONS "${filter_core_options}")
 # Its cells and values match the numpy reference only without fused multiply-adds.
 set_source_files_properties(cpp/src/mapping.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(rangelib PUBLIC cpp/include)

@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 namespace rangelib::bindings {
@@ -46,12 +47,51 @@ ClusterCells cells_of(double xy, double theta) {
 
 DoubleArray weights_array(const py::handle& obj) { return vector_array(obj, "weights"); }
 
+template <std::size_t>
+using Double = double;
+
+/// Binds FilterCore::predict with a noise model of as many parameters as `names`, each a
+/// keyword argument in the order of Noise's fields.
+template <class Noise, std::size_t... I>
+void def_predict(py::class_<FilterCore>& core, const char* name, const char* const (&names)[sizeof...(I)],
+                 const char* doc, std::index_sequence<I...>) {
+  core.def(name, [](FilterCore& c, const Triple& delta, Double<I>... values, int threads) {
+        py::gil_scoped_release release;
+        c.predict(to_pose(delta), Noise{values...}, threads);
+      }, py::arg("delta"), py::kw_only(), py::arg(names[I])..., py::arg("threads") = 0, doc);
+}
+
+template <class Noise, std::size_t N>
+void def_predict(py::class_<FilterCore>& core, const char* name, const char* const (&names)[N],
+                 const char* doc) {
+  def_predict<Noise>(core, name, names, doc, std::make_index_sequence<N>());
+}
+
+ResamplePlan plan_of(const std::string& sampler, double threshold, double xy, double theta, double epsilon, double z,
+                     std::size_t low, std::size_t high, std::size_t keep_modes, std::size_t mode_particles,
+                     std::size_t wanted, double log_floor) {
+  const ResamplePlan plan{sampler_named(sampler), threshold, {xy, theta}, epsilon, z, low, high,
+                          KeptModes{keep_modes, mode_particles, wanted, log_floor}};
+  check_plan(plan);
+  return plan;
+}
+
 constexpr const char* kEstimateDoc = R"(Returns (pose (3,), covariance (3, 3), weight share, clusters).)";
 
 }  // namespace
 
 void bind_filter_core(py::module_& m) {
-  py::class_<FilterCore>(m, "FilterCore", R"(The particle filter's state and step in C++.
+  py::class_<ResamplePlan>(m, "ResamplePlan", R"(How an update resamples (``FilterCore.update``, ``FilterCore.resample_by``).
+
+When the ESS falls below ``threshold * N``: a draw by ``sampler`` of KLD-sampling's count (the
+cluster buckets of a draw of ``high``, ``epsilon`` and ``z``, within [``low``, ``high``]; N when
+``high <= low``), topped up by the kept modes as ``FilterCore.resample`` takes them.)")
+      .def(py::init(&plan_of), py::arg("sampler"), py::kw_only(), py::arg("threshold"), py::arg("cell_xy"),
+           py::arg("cell_theta"), py::arg("epsilon"), py::arg("z"), py::arg("low"), py::arg("high"),
+           py::arg("keep_modes") = 0, py::arg("mode_particles") = 100, py::arg("wanted") = 0,
+           py::arg("log_floor") = 100.0);
+
+  py::class_<FilterCore> core(m, "FilterCore", R"(The particle filter's state and step in C++.
 
 Particles (N, 3) and normalized weights (N,) stay in C++ between steps; ``particles`` and
 ``weights`` are read-only numpy views of the state of their time (the core never writes a buffer
@@ -62,8 +102,12 @@ call that draws takes the next stream, so results repeat for a seed and never de
 Parameters
 ----------
 seed : int
-    Key of the generator, 0 <= seed < 2**64.)")
-      .def(py::init<std::uint64_t>(), py::arg("seed"))
+    Key of the generator, 0 <= seed < 2**64.)");
+  def_predict<GaussianNoise>(core, "predict_gaussian", {"sigma_x", "sigma_y", "sigma_theta", "k_trans", "k_rot"},
+                             "predict with Gaussian noise on (dx, dy, dtheta): stds sigma + k * (distance or angle moved).");
+  def_predict<OdometryNoise>(core, "predict_odometry", {"alpha1", "alpha2", "alpha3", "alpha4"},
+                             "predict by sample_motion_model_odometry (Probabilistic Robotics table 5.6), metres.");
+  core.def(py::init<std::uint64_t>(), py::arg("seed"))
       .def_property_readonly("size", &FilterCore::size, "The number of particles N.")
       .def_property_readonly("seed", &FilterCore::seed)
       .def_property_readonly("streams", &FilterCore::streams,
@@ -93,20 +137,6 @@ seed : int
              c.predict(to_pose(delta), threads);
            }, py::arg("delta"), py::kw_only(), py::arg("threads") = 0,
            "Moves every particle by the increment delta (dx, dy, dtheta), robot frame, exactly.")
-      .def("predict_gaussian", [](FilterCore& c, const Triple& delta, double sx, double sy, double st,
-                                  double kt, double kr, int threads) {
-             py::gil_scoped_release release;
-             c.predict(to_pose(delta), GaussianNoise{sx, sy, st, kt, kr}, threads);
-           }, py::arg("delta"), py::kw_only(), py::arg("sigma_x"), py::arg("sigma_y"),
-           py::arg("sigma_theta"), py::arg("k_trans"), py::arg("k_rot"), py::arg("threads") = 0,
-           "predict with Gaussian noise on (dx, dy, dtheta): stds sigma + k * (distance or angle moved).")
-      .def("predict_odometry", [](FilterCore& c, const Triple& delta, double a1, double a2, double a3,
-                                  double a4, int threads) {
-             py::gil_scoped_release release;
-             c.predict(to_pose(delta), OdometryNoise{a1, a2, a3, a4}, threads);
-           }, py::arg("delta"), py::kw_only(), py::arg("alpha1"), py::arg("alpha2"), py::arg("alpha3"),
-           py::arg("alpha4"), py::arg("threads") = 0,
-           "predict by sample_motion_model_odometry (Probabilistic Robotics table 5.6), metres.")
       .def("weigh", [](FilterCore& c, int threads) -> py::object {
              double log_mean = 0.0;
              bool finite;
@@ -118,6 +148,21 @@ seed : int
            }, py::kw_only(), py::arg("threads") = 0,
            "Weights times exp(log_likelihoods()), normalized; the log of the weighted mean "
            "likelihood, or None when no weight was finite and positive (weights reset to uniform).")
+      .def("update", [](FilterCore& c, const ResamplePlan& plan, int threads) {
+             UpdateResult r;
+             {
+               py::gil_scoped_release release;
+               r = c.update(plan, threads);
+             }
+             return py::make_tuple(r.finite ? py::object(py::float_(r.log_mean)) : py::object(py::none()), r.resampled);
+           }, py::arg("plan"), py::kw_only(), py::arg("threads") = 0,
+           "weigh(), then resample_by(plan) when the ESS falls below plan's threshold * N, in one call. "
+           "Returns (weigh()'s answer, whether it resampled).")
+      .def("resample_by", [](FilterCore& c, const ResamplePlan& plan, int threads) {
+             py::gil_scoped_release release;
+             return c.resample(plan, threads);
+           }, py::arg("plan"), py::kw_only(), py::arg("threads") = 0,
+           "Resamples by the plan whatever the ESS: its KLD count, then resample(); resample()'s answer.")
       .def("kld_count", [](FilterCore& c, const std::string& sampler, std::size_t draw, double xy, double theta,
                            double epsilon, double z, std::size_t low, std::size_t high, int threads) {
              const Sampler s = sampler_named(sampler);

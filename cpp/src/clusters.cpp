@@ -14,13 +14,13 @@ constexpr double kPi = 3.141592653589793;
 constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
 
 /// floor(v / size) as an integer; the extremes for values past the int64 range and NaN, so that
-/// the conversion stays defined.
-std::int64_t bucket_index(double v, double size) {
+/// the conversion stays defined. Selects, not branches: the loop over particles vectorizes.
+inline std::int64_t bucket_index(double v, double size) {
   const double q = std::floor(v / size);
-  if (q >= 9.0e18) return std::numeric_limits<std::int64_t>::max() - 1;
-  if (q < -9.0e18) return std::numeric_limits<std::int64_t>::min() + 1;
-  if (!(q == q)) return std::numeric_limits<std::int64_t>::max();
-  return std::int64_t(q);
+  const bool high = q >= 9.0e18, low = q < -9.0e18, nan = !(q == q);
+  const std::int64_t i = std::int64_t(high || low || nan ? 0.0 : q);
+  return high ? std::numeric_limits<std::int64_t>::max() - 1
+              : low ? std::numeric_limits<std::int64_t>::min() + 1 : nan ? std::numeric_limits<std::int64_t>::max() : i;
 }
 
 template <class Key>
@@ -41,6 +41,13 @@ void check_cells(const ClusterCells& cells) {
 }
 
 inline std::size_t Clusters::find(const Key& key) const {
+  if (dense_) {
+    if (key.i < i0_ || key.j < j0_ || key.k < 0 || key.k >= theta_bins_) return kNone;
+    const std::uint64_t di = std::uint64_t(key.i) - std::uint64_t(i0_), dj = std::uint64_t(key.j) - std::uint64_t(j0_);
+    if (di >= ni_ || dj >= nj_) return kNone;
+    const std::uint32_t b = cells_[(di * nj_ + dj) * std::uint64_t(theta_bins_) + std::uint64_t(key.k)];
+    return b ? b - 1 : kNone;
+  }
   std::size_t slot = hash(key) & mask_;
   for (;; slot = (slot + 1) & mask_) {
     if (stamps_[slot] != stamp_) return kNone;
@@ -61,6 +68,25 @@ inline std::size_t Clusters::insert(const Key& key) {
   }
 }
 
+bool Clusters::fits_box(std::size_t n) {
+  if (n == 0) return false;
+  std::int64_t i0 = particle_keys_[0].i, i1 = i0, j0 = particle_keys_[0].j, j1 = j0;
+  bool headings = true;
+  for (const Key& key : particle_keys_) {
+    i0 = std::min(i0, key.i), i1 = std::max(i1, key.i);
+    j0 = std::min(j0, key.j), j1 = std::max(j1, key.j);
+    headings &= key.k >= 0 && key.k < theta_bins_;  // not for a non-finite heading's bucket
+  }
+  // At most about four cells a particle: clearing them costs less than hashing the particles.
+  const std::uint64_t limit = 4 * std::uint64_t(n) + 4096;
+  const std::uint64_t ni = std::uint64_t(i1) - std::uint64_t(i0) + 1, nj = std::uint64_t(j1) - std::uint64_t(j0) + 1;
+  const std::uint64_t bins = std::uint64_t(theta_bins_);
+  if (!headings || ni == 0 || nj == 0 || ni > limit || nj > limit / ni || bins > limit / (ni * nj)) return false;
+  i0_ = i0, j0_ = j0, ni_ = ni, nj_ = nj;
+  cells_.assign(ni * nj * bins, 0);
+  return true;
+}
+
 std::size_t Clusters::bucket(const double* poses, std::size_t n, const ClusterCells& cells,
                              int threads) {
   check_cells(cells);
@@ -70,15 +96,32 @@ std::size_t Clusters::bucket(const double* poses, std::size_t n, const ClusterCe
   particle_keys_.resize(n);
   bucket_of_.resize(n);
   const double bin = 2.0 * kPi / double(theta_bins_);
+  const std::int64_t bins = theta_bins_;
   parallel_for(n, threads, [&](std::size_t begin, std::size_t end) {
     for (std::size_t p = begin; p < end; ++p) {
       const double* pose = poses + 3 * p;
       const double t = pose[2] - 2.0 * kPi * std::floor((pose[2] + kPi) / (2.0 * kPi));  // [-pi, pi)
-      std::int64_t k = bucket_index(t + kPi, bin);  // in [0, bins] for t in [-pi, pi): no division
-      if (std::isfinite(t)) k = k >= theta_bins_ ? k - theta_bins_ : k < 0 ? k + theta_bins_ : k;
-      particle_keys_[p] = {bucket_index(pose[0], cells.xy), bucket_index(pose[1], cells.xy), k};
+      const std::int64_t k = bucket_index(t + kPi, bin);  // in [0, bins] for t in [-pi, pi): no division
+      const std::int64_t wrapped = k >= bins ? k - bins : k < 0 ? k + bins : k;
+      particle_keys_[p] = {bucket_index(pose[0], cells.xy), bucket_index(pose[1], cells.xy), t - t == 0.0 ? wrapped : k};
     }
   });
+  keys_.clear();
+  dense_ = fits_box(n);
+  if (dense_) {
+    const std::uint64_t bins = std::uint64_t(theta_bins_);
+    for (std::size_t p = 0; p < n; ++p) {
+      const Key& key = particle_keys_[p];
+      const std::uint64_t di = std::uint64_t(key.i) - std::uint64_t(i0_), dj = std::uint64_t(key.j) - std::uint64_t(j0_);
+      std::uint32_t& b = cells_[(di * nj_ + dj) * bins + std::uint64_t(key.k)];
+      if (!b) {
+        keys_.push_back(key);
+        b = std::uint32_t(keys_.size());
+      }
+      bucket_of_[p] = b - 1;
+    }
+    return keys_.size();
+  }
   std::size_t capacity = 16;
   while (capacity < 2 * n) capacity *= 2;
   if (slots_.size() < capacity) {
@@ -91,7 +134,6 @@ std::size_t Clusters::bucket(const double* poses, std::size_t n, const ClusterCe
     std::fill(stamps_.begin(), stamps_.end(), 0);
     stamp_ = 1;
   }
-  keys_.clear();
   for (std::size_t p = 0; p < n; ++p)  // resampled copies sit together: often the last one's bucket
     bucket_of_[p] = p && particle_keys_[p] == particle_keys_[p - 1] ? bucket_of_[p - 1]
                                                                     : std::uint32_t(insert(particle_keys_[p]));

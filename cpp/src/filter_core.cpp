@@ -6,8 +6,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <utility>
 
 namespace rangelib {
 namespace {
@@ -15,14 +17,71 @@ namespace {
 constexpr double kPi = 3.141592653589793;
 // Reductions go over fixed blocks, summed in block order: the same bits on any thread count.
 constexpr std::size_t kBlock = 4096;
-// Particles moved per batch of sine and cosine evaluations.
-constexpr std::size_t kBatch = 128;
+// Particles moved per batch of random numbers, sine and cosine evaluations.
+constexpr std::size_t kBatch = kBoxMullerBatch;
 // Below this many particles a loop runs on the calling thread: waking the pool costs more.
 constexpr std::size_t kSerialBelow = 8192;
 
 struct NoNoise {};
 
 std::size_t blocks(std::size_t n) { return (n + kBlock - 1) / kBlock; }
+
+// Reductions in kLanes interleaved partial results, combined in lane order: a loop that
+// vectorizes, and the same bits on any machine and thread count.
+constexpr std::size_t kLanes = 8;
+
+/// The sum of term(i) for i in [first, last).
+template <class Term>
+double lane_sum(std::size_t first, std::size_t last, Term&& term) {
+  double s[kLanes] = {};
+  std::size_t i = first;
+  for (; i + kLanes <= last; i += kLanes)
+    for (std::size_t l = 0; l < kLanes; ++l) s[l] += term(i + l);
+  for (std::size_t l = 0; i < last; ++i, ++l) s[l] += term(i);
+  double total = 0.0;
+  for (const double v : s) total += v;
+  return total;
+}
+
+/// The largest of v[first, last), each NaN among them made -inf first (in v).
+double lane_max(double* v, std::size_t first, std::size_t last) {
+  constexpr double kLow = -std::numeric_limits<double>::infinity();
+  double m[kLanes] = {kLow, kLow, kLow, kLow, kLow, kLow, kLow, kLow};
+  std::size_t i = first;
+  for (; i + kLanes <= last; i += kLanes)
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      const double x = v[i + l] == v[i + l] ? v[i + l] : kLow;
+      v[i + l] = x;
+      m[l] = m[l] > x ? m[l] : x;
+    }
+  for (std::size_t l = 0; i < last; ++i, ++l) {
+    const double x = v[i] == v[i] ? v[i] : kLow;
+    v[i] = x;
+    m[l] = m[l] > x ? m[l] : x;
+  }
+  return *std::max_element(m, m + kLanes);
+}
+
+/// exp(x) for x <= 0, 0 below -708 (where e^x nears the smallest normal double) and for NaN, in
+/// a loop the compiler vectorizes (only + - * and bit operations; the C library's exp is a
+/// call per value): x = k ln 2 + r, |r| <= ln 2 / 2 (ln 2 in two parts, the first of 32 bits,
+/// so k * part is exact), e^r by its Taylor series to r^13 (the next term is below 5e-18), times 2^k.
+inline double exp_nonpositive(double x) {
+  constexpr double kLog2e = 1.4426950408889634, kRound = 0x1.8p52;
+  constexpr double kLn2Hi = 0x1.62e42feep-1, kLn2Lo = 0x1.a39ef35793c76p-33;
+  const bool live = x >= -708.0;  // false for NaN and -inf
+  const double v = live ? x : 0.0;
+  const double q = (v * kLog2e + kRound) - kRound;  // round(v / ln 2), in [-1022, 0]
+  const double r = (v - q * kLn2Hi) - q * kLn2Lo;
+  const double e =
+      1.0 + r * (1.0 + r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (1.0 / 120 + r * (1.0 / 720 +
+      r * (1.0 / 5040 + r * (1.0 / 40320 + r * (1.0 / 362880 + r * (1.0 / 3628800 + r * (1.0 / 39916800 +
+      r * (1.0 / 479001600 + r * (1.0 / 6227020800.0)))))))))))));
+  const std::uint64_t bits = std::uint64_t(std::int64_t(q) + 1023) << 52;
+  double scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return live ? e * scale : 0.0;
+}
 
 }  // namespace
 
@@ -184,17 +243,17 @@ bool FilterCore::weigh(double* log_mean, int threads) {
   const std::size_t nb = blocks(n_);
   block_sums_.resize(nb);
   const double log_uniform = -std::log(double(n_));
+  const bool uniform = uniform_;
+  const auto block = [&](std::size_t b) { return std::make_pair(b * kBlock, std::min(n_, (b + 1) * kBlock)); };
   parallel_for(nb, threads_for(n_, threads), [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
-      double best = -std::numeric_limits<double>::infinity();
-      for (std::size_t i = b * kBlock; i < std::min(n_, (b + 1) * kBlock); ++i) {
-        // The weights carry over when the last update kept them.
-        double v = lw[i] + (uniform_ ? log_uniform : std::log(w[i]));
-        if (v != v) v = -std::numeric_limits<double>::infinity();
-        lw[i] = v;
-        best = std::max(best, v);
+      const auto [first, last] = block(b);
+      if (uniform) {
+        for (std::size_t i = first; i < last; ++i) lw[i] += log_uniform;
+      } else {  // the weights carry over when the last update kept them
+        for (std::size_t i = first; i < last; ++i) lw[i] += std::log(w[i]);
       }
-      block_sums_[b] = best;
+      block_sums_[b] = lane_max(lw, first, last);  // NaN made -inf
     }
   });
   const double best = *std::max_element(block_sums_.begin(), block_sums_.end());
@@ -205,9 +264,9 @@ bool FilterCore::weigh(double* log_mean, int threads) {
   double* out = writable(spare_weights_, n_);
   parallel_for(nb, threads_for(n_, threads), [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
-      double sum = 0.0;
-      for (std::size_t i = b * kBlock; i < std::min(n_, (b + 1) * kBlock); ++i) sum += out[i] = std::exp(lw[i] - best);
-      block_sums_[b] = sum;
+      const auto [first, last] = block(b);
+      for (std::size_t i = first; i < last; ++i) out[i] = exp_nonpositive(lw[i] - best);  // NaN: 0
+      block_sums_[b] = lane_sum(first, last, [&](std::size_t i) { return out[i]; });
     }
   });
   double total = 0.0;
@@ -215,12 +274,9 @@ bool FilterCore::weigh(double* log_mean, int threads) {
   const double inverse = 1.0 / total;
   parallel_for(nb, threads_for(n_, threads), [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
-      double squares = 0.0;
-      for (std::size_t i = b * kBlock; i < std::min(n_, (b + 1) * kBlock); ++i) {
-        out[i] *= inverse;
-        squares += out[i] * out[i];
-      }
-      block_sums_[b] = squares;
+      const auto [first, last] = block(b);
+      for (std::size_t i = first; i < last; ++i) out[i] *= inverse;
+      block_sums_[b] = lane_sum(first, last, [&](std::size_t i) { return out[i] * out[i]; });
     }
   });
   double squares = 0.0;

@@ -11,6 +11,41 @@
 #include <stdexcept>
 
 namespace rangelib {
+namespace {
+
+// Runs of one label (resampled copies sit together, a draw's indices come sorted) are summed in
+// a register: adding to memory each time waits on the store before.
+
+/// counts[labels[indices[k]]] += 1 for every k (counts sized and zeroed by the caller).
+void count_labels(const std::vector<std::uint32_t>& indices, const std::uint32_t* labels,
+                  std::vector<std::uint32_t>& counts) {
+  if (indices.empty()) return;
+  std::uint32_t label = labels[indices[0]], run = 0;
+  for (const std::uint32_t j : indices) {
+    if (labels[j] != label) {
+      counts[label] += run;
+      label = labels[j], run = 0;
+    }
+    ++run;
+  }
+  counts[label] += run;
+}
+
+/// mass[labels[i]] += w[i] for every i < n, each run of one label summed first.
+void add_by_label(const double* w, const std::uint32_t* labels, std::size_t n, std::vector<double>& mass) {
+  std::uint32_t label = labels[0];
+  double run = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (labels[i] != label) {
+      mass[label] += run;
+      label = labels[i], run = 0.0;
+    }
+    run += w[i];
+  }
+  mass[label] += run;
+}
+
+}  // namespace
 
 std::size_t FilterCore::label(const ClusterCells& cells, int threads) {
   if (labelled_ != version_ || labelled_cells_.xy != cells.xy || labelled_cells_.theta != cells.theta) {
@@ -32,8 +67,11 @@ std::size_t FilterCore::kld_count(Sampler s, std::size_t draw, const ClusterCell
   const std::vector<std::uint32_t>& bucket_of = clusters_.bucket_of();
   drawn_.assign(clusters_.buckets(), 0);
   std::size_t bins = 0;
-  for (std::size_t i = 0; i < n_; ++i)
-    if (counts_[i] && !drawn_[bucket_of[i]]++) ++bins;
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (!counts_[i] || drawn_[bucket_of[i]]) continue;
+    drawn_[bucket_of[i]] = 1;
+    ++bins;
+  }
   return kld_particles(bins, epsilon, z, low, high);
 }
 
@@ -57,7 +95,7 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
     clusters = label(cells, threads);
     const std::vector<std::uint32_t>& labels = clusters_.labels();
     mass_.assign(clusters, 0.0);
-    for (std::size_t i = 0; i < n_; ++i) mass_[labels[i]] += w[i];
+    add_by_label(w, labels.data(), n_, mass_);
     // The heaviest clusters, ties to the lower label; those within log_floor of the first.
     members_.resize(clusters);
     std::iota(members_.begin(), members_.end(), 0u);
@@ -67,7 +105,7 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
     std::vector<std::uint32_t> heaviest(members_.begin(), members_.begin() + top);
     const double floor = std::log(mass_[heaviest[0]]) - kept.log_floor;
     drawn_.assign(clusters, 0);
-    for (const std::uint32_t j : indices_) ++drawn_[labels[j]];
+    count_labels(indices_, labels.data(), drawn_);
     const std::size_t quota = std::min(kept.mode_particles, kept.wanted / kept.modes);
     const auto short_of_quota = [&](std::uint32_t c) { return std::log(mass_[c]) >= floor && drawn_[c] < quota; };
     extra_.clear();
@@ -107,7 +145,7 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
   if (weighted) {  // each cluster's particles share its weight equally
     const std::vector<std::uint32_t>& labels = clusters_.labels();
     drawn_.assign(clusters, 0);
-    for (const std::uint32_t j : indices_) ++drawn_[labels[j]];
+    count_labels(indices_, labels.data(), drawn_);
     double sum = 0.0;
     for (std::size_t k = 0; k < total; ++k) {
       const std::uint32_t c = labels[indices_[k]];
@@ -123,6 +161,29 @@ bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
   n_ = total;
   ++version_;
   return weighted;
+}
+
+void check_plan(const ResamplePlan& plan) {
+  if (!(plan.threshold >= 0.0 && plan.threshold <= 1.0)) throw std::invalid_argument("threshold must be in [0, 1]");
+  check_cells(plan.cells);
+  if (!(plan.epsilon > 0 && plan.z > 0)) throw std::invalid_argument("kld epsilon and z must be > 0");
+  if (plan.low > plan.high) throw std::invalid_argument("kld low must be <= high");
+}
+
+bool FilterCore::resample(const ResamplePlan& plan, int threads) {
+  const std::size_t count =
+      plan.high > plan.low
+          ? kld_count(plan.sampler, plan.high, plan.cells, plan.epsilon, plan.z, plan.low, plan.high, threads)
+          : n_;
+  return resample(plan.sampler, count, plan.kept, plan.cells, threads);
+}
+
+UpdateResult FilterCore::update(const ResamplePlan& plan, int threads) {
+  UpdateResult r;
+  r.finite = weigh(&r.log_mean, threads);
+  r.resampled = ess_ < plan.threshold * double(n_);
+  if (r.resampled) resample(plan, threads);
+  return r;
 }
 
 void FilterCore::replace(const std::int64_t* indices, std::size_t m, const double* poses) {

@@ -53,18 +53,35 @@ void multinomial(const std::vector<double>& c, std::size_t n, std::uint64_t seed
 }
 
 /// below[j] = how many systematic positions (u + i) / n lie below c[j], in O(m): the estimate
-/// ceil(c n - u), corrected against the positions as they round.
+/// ceil(c n - u) and one step either way as the positions round, in selects that vectorize;
+/// the rare estimate that moved is checked again step by step.
 void systematic_below(const std::vector<double>& c, std::size_t n, double u,
                       std::vector<std::uint64_t>& below, int threads) {
-  const auto position = [&](std::uint64_t i) { return (u + double(i)) / double(n); };
+  const double count = double(n);
+  const auto position = [&](std::uint64_t i) { return (u + double(i)) / count; };
   below.resize(c.size());
+  const double* __restrict cw = c.data();
+  std::uint64_t* __restrict out = below.data();
   parallel_for(c.size(), c.size() < 8192 ? 1 : threads, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t j = begin; j < end; ++j) {
-      const double estimate = std::ceil(c[j] * double(n) - u);
-      std::uint64_t b = estimate <= 0 ? 0 : estimate >= double(n) ? n : std::uint64_t(estimate);
-      while (b > 0 && position(b - 1) >= c[j]) --b;
-      while (b < n && position(b) < c[j]) ++b;
-      below[j] = b;
+    constexpr std::size_t kRun = 256;
+    std::int64_t moved[kRun];
+    for (std::size_t first = begin; first < end; first += kRun) {
+      const std::size_t last = std::min(end, first + kRun);
+      for (std::size_t j = first; j < last; ++j) {
+        const double b = std::min(std::max(std::ceil(cw[j] * count - u), 0.0), count);
+        const double before = (u + (b - 1.0)) / count, at = (u + b) / count;  // positions b - 1 and b
+        const std::int64_t down = b > 0.0 && before >= cw[j] ? 1 : 0;
+        const std::int64_t up = !down && b < count && at < cw[j] ? 1 : 0;
+        out[j] = std::uint64_t(std::int64_t(b) - down + up);
+        moved[j - first] = down | up;
+      }
+      for (std::size_t j = first; j < last; ++j) {
+        if (!moved[j - first]) continue;
+        std::uint64_t b = below[j];
+        while (b > 0 && position(b - 1) >= c[j]) --b;
+        while (b < n && position(b) < c[j]) ++b;
+        below[j] = b;
+      }
     }
   });
 }
@@ -105,8 +122,17 @@ void draw(Sampler s, const double* w, std::size_t m, std::size_t n, std::uint64_
       multinomial(c, n, seed, stream, out, threads);
       return;
     case Sampler::systematic: {
-      const double u = sampler_uniform(seed, stream, 0);
-      walk(c, n, [&](std::size_t i) { return (u + double(i)) / double(n); }, out);
+      // Position i picks the number of particles j with below[j] <= i (the last past them all,
+      // by rounding): a histogram of below and its running sum, with no search and no branch.
+      systematic_below(c, n, sampler_uniform(seed, stream, 0), scratch.below, threads);
+      std::vector<std::uint32_t>& ends = scratch.ends;
+      ends.assign(n + 1, 0);
+      for (std::size_t j = 0; j < m; ++j) ++ends[scratch.below[j]];
+      std::uint32_t picked = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        picked += ends[i];
+        out[i] = std::min(picked, std::uint32_t(m - 1));
+      }
       return;
     }
     case Sampler::stratified:

@@ -14,6 +14,7 @@ from rangelib._rangelib import (
     LogOddsGrid,
     OccupancyGrid,
     RayMarching,
+    ResamplePlan,
     SensorTable,
     cluster_labels,
     draw,
@@ -27,5 +28,5 @@ from rangelib._rangelib import (
 )
 
 __all__ = ["OccupancyGrid", "Bresenham", "RayMarching", "CDDT", "GiantLUT", "SensorTable", "LikelihoodField", "LogOddsGrid",
-           "hardware_threads", "FilterCore", "philox4x32", "sampler_uniforms", "draw", "draw_counts", "cluster_labels",
+           "hardware_threads", "FilterCore", "ResamplePlan", "philox4x32", "sampler_uniforms", "draw", "draw_counts", "cluster_labels",
            "occupied_buckets", "kld_particles", "estimate_pose"]

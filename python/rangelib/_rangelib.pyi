@@ -181,6 +181,24 @@ class LogOddsGrid:
 
 _Estimate = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float, int]
 
+class ResamplePlan:
+    def __init__(
+        self,
+        sampler: str,
+        *,
+        threshold: float,
+        cell_xy: float,
+        cell_theta: float,
+        epsilon: float,
+        z: float,
+        low: int,
+        high: int,
+        keep_modes: int = 0,
+        mode_particles: int = 100,
+        wanted: int = 0,
+        log_floor: float = 100.0,
+    ) -> None: ...
+
 class FilterCore:
     def __init__(self, seed: int) -> None: ...
     @property
@@ -221,6 +239,8 @@ class FilterCore:
         threads: int = 0,
     ) -> None: ...
     def weigh(self, *, threads: int = 0) -> float | None: ...
+    def update(self, plan: ResamplePlan, *, threads: int = 0) -> tuple[float | None, bool]: ...
+    def resample_by(self, plan: ResamplePlan, *, threads: int = 0) -> bool: ...
     def kld_count(
         self,
         sampler: str,

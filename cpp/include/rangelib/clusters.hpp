@@ -42,6 +42,16 @@ class Clusters {
   std::size_t find(const Key& key) const;  // bucket index, or SIZE_MAX
   std::size_t insert(const Key& key);      // bucket index (new or found)
   std::uint32_t root(std::uint32_t b);
+  /// Whether the keys' box is small enough to index directly (then sets it up).
+  bool fits_box(std::size_t n);
+
+  // A cloud whose buckets span a small box (a tracking cloud: a few metres) indexes a dense
+  // array of the box's cells; a spread one (a global start) the hash table. Buckets are
+  // numbered in the order their first particle comes, either way.
+  bool dense_ = false;
+  std::int64_t i0_ = 0, j0_ = 0;
+  std::size_t ni_ = 0, nj_ = 0;
+  std::vector<std::uint32_t> cells_;  // bucket + 1, 0 empty
 
   std::int64_t theta_bins_ = 1;
   std::vector<Key> particle_keys_, keys_;

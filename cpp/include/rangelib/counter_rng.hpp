@@ -67,19 +67,57 @@ inline double log_unit(double u) {
   return double(e) * 0.6931471805599453 + 2.0 * s * series;
 }
 
-/// Box-Muller radii sqrt(-2 log u) and angles 2 pi u' of m blocks (seed, stream, first + i):
-/// two of each per block, i.e. four standard normals r cos(a), r sin(a) once the caller takes
-/// the sine and cosine. No rejection, so a draw is one block whatever the values; written as
-/// plain loops over the blocks so that the compiler vectorizes them.
+/// The blocks (seed, stream, first + i) of philox4x32 for i < m, word j of block i into
+/// words[j][i]: the same bits, with the rounds over arrays of counters so that the compiler
+/// vectorizes them (a 32 x 32 -> 64-bit multiply per lane).
+inline void philox4x32_batch(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
+                             std::size_t m, std::uint32_t* const words[4]) {
+  std::uint32_t* __restrict c0 = words[0];
+  std::uint32_t* __restrict c1 = words[1];
+  std::uint32_t* __restrict c2 = words[2];
+  std::uint32_t* __restrict c3 = words[3];
+  for (std::size_t i = 0; i < m; ++i) {
+    c0[i] = std::uint32_t(first + i);
+    c1[i] = std::uint32_t((first + i) >> 32);
+    c2[i] = std::uint32_t(stream);
+    c3[i] = std::uint32_t(stream >> 32);
+  }
+  std::uint32_t k0 = std::uint32_t(seed), k1 = std::uint32_t(seed >> 32);
+  for (int round = 0; round < 10; ++round) {
+    for (std::size_t i = 0; i < m; ++i) {
+      const std::uint64_t p0 = std::uint64_t(0xD2511F53u) * c0[i];
+      const std::uint64_t p1 = std::uint64_t(0xCD9E8D57u) * c2[i];
+      const std::uint32_t n0 = std::uint32_t(p1 >> 32) ^ c1[i] ^ k0;
+      const std::uint32_t n2 = std::uint32_t(p0 >> 32) ^ c3[i] ^ k1;
+      c1[i] = std::uint32_t(p1);
+      c3[i] = std::uint32_t(p0);
+      c0[i] = n0;
+      c2[i] = n2;
+    }
+    k0 += 0x9E3779B9u;
+    k1 += 0xBB67AE85u;
+  }
+}
+
+/// Most blocks box_muller_batch takes at once.
+constexpr std::size_t kBoxMullerBatch = 128;
+
+/// Box-Muller radii sqrt(-2 log u) and angles 2 pi u' of m <= kBoxMullerBatch blocks
+/// (seed, stream, first + i): two of each per block, i.e. four standard normals r cos(a),
+/// r sin(a) once the caller takes the sine and cosine. No rejection, so a draw is one block
+/// whatever the values; written as plain loops over the blocks so that the compiler vectorizes
+/// them.
 inline void box_muller_batch(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
                              std::size_t m, double* radius, double* angle) {
   constexpr double kTwoPi = 6.283185307179586;
+  std::uint32_t w[4][kBoxMullerBatch];
+  std::uint32_t* const words[4] = {w[0], w[1], w[2], w[3]};
+  philox4x32_batch(seed, stream, first, m, words);
   for (std::size_t i = 0; i < m; ++i) {
-    const auto w = philox4x32(seed, stream, first + i);
-    radius[2 * i] = uniform32(w[0]);
-    radius[2 * i + 1] = uniform32(w[2]);
-    angle[2 * i] = kTwoPi * uniform32(w[1]);
-    angle[2 * i + 1] = kTwoPi * uniform32(w[3]);
+    radius[2 * i] = uniform32(w[0][i]);
+    radius[2 * i + 1] = uniform32(w[2][i]);
+    angle[2 * i] = kTwoPi * uniform32(w[1][i]);
+    angle[2 * i + 1] = kTwoPi * uniform32(w[3][i]);
   }
   for (std::size_t i = 0; i < 2 * m; ++i) radius[i] = std::sqrt(-2.0 * log_unit(radius[i]));
 }

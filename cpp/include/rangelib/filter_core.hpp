@@ -44,6 +44,30 @@ struct KeptModes {
   double log_floor = 100.0;
 };
 
+/// What an update does after weighing: resample when the ESS falls below threshold * n, to
+/// KLD-sampling's count of a draw of `high` (kld_count; a fixed n when high <= low), by
+/// `sampler`, topped up by the kept modes (clusters of `cells`).
+struct ResamplePlan {
+  Sampler sampler = Sampler::systematic;
+  double threshold = 0.5;
+  ClusterCells cells;
+  double epsilon = 0.05, z = 2.33;
+  std::size_t low = 0, high = 0;
+  KeptModes kept;
+};
+
+/// Throws std::invalid_argument unless the plan is one: threshold in [0, 1], cells finite and
+/// > 0, epsilon and z > 0, low <= high.
+void check_plan(const ResamplePlan& plan);
+
+/// What an update did: whether a weight was finite (weigh()), the log of the weighted mean
+/// likelihood (when finite), whether it resampled.
+struct UpdateResult {
+  bool finite = false;
+  double log_mean = 0.0;
+  bool resampled = false;
+};
+
 /// A pose estimate: mean pose, covariance (row-major 3 x 3) of the particles it is made of,
 /// their share of the weight and the number of clusters.
 struct PoseEstimate {
@@ -114,6 +138,12 @@ class FilterCore {
   /// buckets the draw fills (those of the particles it picks).
   std::size_t kld_count(Sampler s, std::size_t draw, const ClusterCells& cells, double epsilon,
                         double z, std::size_t low, std::size_t high, int threads);
+  /// Resampling by the plan, its threshold aside: kld_count (when plan.high > plan.low), then
+  /// resample. Returns resample()'s answer.
+  bool resample(const ResamplePlan& plan, int threads);
+  /// weigh(), then resample(plan) when the ESS falls below plan.threshold * n: an update's
+  /// work after its sensor kernel in one call.
+  UpdateResult update(const ResamplePlan& plan, int threads);
   /// A draw of `count` indices (into out) by sampler s, state unchanged.
   void draw_indices(Sampler s, std::size_t count, std::uint32_t* out, int threads);
   /// Replaces the particles by a draw of `count` by sampler s, topped up by the kept modes

@@ -24,7 +24,7 @@ double sampler_uniform(std::uint64_t seed, std::uint64_t stream, std::size_t i);
 struct DrawScratch {
   std::vector<double> cumulative, residual;
   std::vector<std::uint64_t> below;
-  std::vector<std::uint32_t> indices;
+  std::vector<std::uint32_t> indices, ends;
 };
 
 /// Draws n indices into `out` (n) from weights w (m, any positive scale; throws

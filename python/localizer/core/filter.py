@@ -103,11 +103,15 @@ class ParticleFilter:
         resampler(cfg.resampler)  # raises for an unknown one
         res, (cell_xy, cell_theta) = cfg.resampling, cfg.estimate.cells
         # The resampling's arguments, looked up once (the step is short enough for lookups to show).
-        self._kld = {"cell_xy": cell_xy, "cell_theta": cell_theta, "epsilon": res.kld_epsilon, "z": res.kld_z,
-                     "low": cfg.particles, "high": cfg.max_particles, "threads": self.threads}
         self._kept = {"keep_modes": res.keep_modes, "mode_particles": res.mode_particles, "wanted": cfg.particles,
                       "log_floor": res.mode_log_floor, "cell_xy": cell_xy, "cell_theta": cell_theta, "threads": self.threads}
         self._threshold = res.threshold
+        # An update without augmented MCL resamples inside the core call that weighs (core.update).
+        self._plan = rangelib.ResamplePlan(
+            cfg.resampler, threshold=res.threshold, cell_xy=cell_xy, cell_theta=cell_theta, epsilon=res.kld_epsilon,
+            z=res.kld_z, low=cfg.particles, high=cfg.max_particles, keep_modes=res.keep_modes,
+            mode_particles=res.mode_particles, wanted=cfg.particles, log_floor=res.mode_log_floor,
+        )  # fmt: skip
         self.core.set_particles(np.zeros((n, 3)))
         self.weight_resets = 0
         self.resamples = 0
@@ -209,9 +213,12 @@ class ParticleFilter:
         observed, beam_angles = self.config.scan.select(ranges, angles, range_min, self.max_range)
         out = self.core.log_likelihoods()  # the kernel writes into the core's scratch
         log_w = model.log_weights(self.core.particles, observed, beam_angles, laser_pose, out=out)
-        # The beams the weights are products over: a model that skips beams says how many it kept.
-        beams = getattr(self.sensor_model, "beams_weighed", None)
-        self._weigh(log_w, out, int(np.isfinite(observed).sum()) if beams is None else beams, self.sensor_model.squash)
+        readings = 0
+        if self.recovery.enabled:  # only augmented MCL's averages need the readings
+            # The beams the weights are products over: a model that skips beams says how many it kept.
+            beams = getattr(model, "beams_weighed", None)
+            readings = int(np.isfinite(observed).sum()) if beams is None else beams
+        self._weigh(log_w, out, readings, model.squash)
 
     def update_landmarks(
         self, ranges: np.ndarray, bearings: np.ndarray, ids: np.ndarray, *, sensor_pose: np.ndarray = np.zeros(3)
@@ -247,13 +254,17 @@ class ParticleFilter:
         the ESS is low."""
         if log_w is not out:
             out[:] = log_w
-        log_mean = self.core.weigh(threads=self.threads)
+        if self.recovery.enabled:  # a rule that injects reads the averages before the resampling
+            log_mean = self.core.weigh(threads=self.threads)
+            if log_mean is not None:
+                self.recovery.observe(log_mean, readings, squash)
+            if should_resample(self.core.ess, self.core.size, self._threshold):
+                self.resample()
+        else:  # the weighing, the decision, KLD-sampling's count and the resampling: one core call
+            log_mean, resampled = self.core.update(self._plan, threads=self.threads)
+            self.resamples += resampled
         if log_mean is None:
             self.weight_resets += 1
-        elif self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
-            self.recovery.observe(log_mean, readings, squash)
-        if should_resample(self.core.ess, self.core.size, self._threshold):
-            self.resample()
 
     @property
     def injection_probability(self) -> float:
@@ -273,23 +284,22 @@ class ParticleFilter:
         clustered particle filtering, Milstein et al. 2002), and augmented MCL replaces an
         ``injection_probability`` share of the drawn particles by random free-space poses.
         """
-        cfg, kld = self.config, self._kld
-        count = self.n
-        if kld["high"] > kld["low"]:
-            if self.injection_probability > 0:
-                largest = self.particles[self.core.draw(cfg.resampler, kld["high"], threads=self.threads)]
-                self.recovery.inject(largest, self.random_poses, self.rng)
-                count = kld_count(largest, (kld["cell_xy"], kld["cell_theta"]), kld["epsilon"], kld["z"], kld["low"], kld["high"])
-            else:  # the bins a draw fills are those of the particles it picked, counted in C++
-                count = self.core.kld_count(cfg.resampler, kld["high"], **kld)
-        self.core.resample(cfg.resampler, count, **self._kept)
-        if self.injection_probability > 0:
-            particles = np.array(self.particles)
-            replaced = self.recovery.inject(particles, self.random_poses, self.rng)
-            if replaced.size:  # a random particle weighs as much as an average one
-                self.core.replace(replaced, particles[replaced])
-            self.injected += replaced.size
         self.resamples += 1
+        if self.injection_probability <= 0:  # the bins a draw fills are those of the particles it picked
+            self.core.resample_by(self._plan, threads=self.threads)
+            return
+        cfg, res = self.config, self.config.resampling
+        count = self.n
+        if cfg.max_particles > cfg.particles:  # Fox 2003 counts the bins of the new sample, random particles included
+            largest = self.particles[self.core.draw(cfg.resampler, cfg.max_particles, threads=self.threads)]
+            self.recovery.inject(largest, self.random_poses, self.rng)
+            count = kld_count(largest, cfg.estimate.cells, res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
+        self.core.resample(cfg.resampler, count, **self._kept)
+        particles = np.array(self.particles)
+        replaced = self.recovery.inject(particles, self.random_poses, self.rng)
+        if replaced.size:  # a random particle weighs as much as an average one
+            self.core.replace(replaced, particles[replaced])
+        self.injected += replaced.size
 
     def estimate(self) -> Estimate:
         """The pose estimate (``estimate`` section) and its covariance, in C++."""

@@ -9,6 +9,7 @@ Shared by every sensor model: a scan of ``n`` readings is cut to ``K`` beams (AM
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -59,6 +60,15 @@ class ScanParams(Params):
         return ranges, angles
 
 
+@lru_cache(maxsize=64)
+def even_index(n: int, beams: int) -> np.ndarray:
+    """The indices (beams,) of ``beams`` evenly spread beams of ``n``, ``round(linspace(0, n - 1, beams))``
+    (read-only: kept for the next scan of the same laser, as a linspace costs as much as the selection)."""
+    index = np.round(np.linspace(0, n - 1, beams)).astype(np.intp)
+    index.flags.writeable = False
+    return index
+
+
 def select_beams(
     ranges: np.ndarray, angles: np.ndarray, beams: int, mode: str = "even"
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +105,7 @@ def select_beams(
         index = np.arange(0, n, int(np.ceil(n / beams)))
         return ranges[index], angles[index]
     if mode == "even":
-        index = np.round(np.linspace(0, n - 1, beams)).astype(np.intp)
+        index = even_index(n, beams)
         return ranges[index], angles[index]
     wanted = np.linspace(angles[0], angles[-1], beams)
     return np.interp(wanted, angles, ranges), wanted

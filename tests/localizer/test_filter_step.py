@@ -1,0 +1,132 @@
+"""The filter step's one-call and batched paths give what their parts give: ``FilterCore.update``
+is weigh, then KLD-sampling's count and the resampling; the motion noise is Box-Muller of the
+Philox blocks; the weighing is exp of the log weights; KLD's count is that of the draw itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import rangelib
+from test_filter_core import cloud
+
+CELL_XY, CELL_THETA = 0.5, np.deg2rad(10.0)
+SAMPLERS = ["multinomial", "residual", "stratified", "systematic"]
+
+
+def plan(sampler: str, threshold: float, low: int, high: int, wanted: int) -> rangelib.ResamplePlan:
+    return rangelib.ResamplePlan(sampler, threshold=threshold, cell_xy=CELL_XY, cell_theta=CELL_THETA, epsilon=0.05,
+                                 z=2.33, low=low, high=high, keep_modes=16, mode_particles=100, wanted=wanted,
+                                 log_floor=100.0)
+
+
+def loaded(n: int, seed: int = 9) -> rangelib.FilterCore:
+    """A core with a three-mode cloud and a fake scan's log-likelihoods in its scratch."""
+    core = rangelib.FilterCore(seed)
+    core.set_particles(cloud(n))
+    p = core.particles
+    core.log_likelihoods()[:] = -((p[:, 0] - 1.0) ** 2 + (p[:, 1] - 2.0) ** 2) * 3.0
+    return core
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+@pytest.mark.parametrize("threads", [1, 2])
+def test_update_is_weigh_then_kld_count_then_resample(sampler, threads):
+    n = 12_000  # above the size where loops split between threads
+    for threshold, low, high in ((1.0, n // 20, 4 * n), (1.0, n, n), (0.0, n // 20, 4 * n)):
+        one, parts = loaded(n), loaded(n)
+        log_mean, resampled = one.update(plan(sampler, threshold, low, high, n // 2), threads=threads)
+        assert log_mean == parts.weigh(threads=threads)
+        assert resampled == (parts.ess < threshold * n) == (threshold > 0)
+        assert one.ess == parts.ess
+        if resampled:
+            count = n
+            if high > low:
+                count = parts.kld_count(sampler, high, cell_xy=CELL_XY, cell_theta=CELL_THETA, epsilon=0.05, z=2.33,
+                                        low=low, high=high, threads=threads)
+                assert low < count < high  # the three modes fill more bins than `low` wants
+            parts.resample(sampler, count, keep_modes=16, mode_particles=100, wanted=n // 2, log_floor=100.0,
+                           cell_xy=CELL_XY, cell_theta=CELL_THETA, threads=threads)
+        np.testing.assert_array_equal(one.particles, parts.particles)
+        np.testing.assert_array_equal(one.weights, parts.weights)
+        assert one.streams == parts.streams
+
+
+def test_resample_by_resamples_whatever_the_ess():
+    n = 3000
+    one, parts = loaded(n), loaded(n)
+    one.weigh(threads=1), parts.weigh(threads=1)
+    one.resample_by(plan("systematic", 0.0, n // 2, 4 * n, n // 2), threads=1)
+    count = parts.kld_count("systematic", 4 * n, cell_xy=CELL_XY, cell_theta=CELL_THETA, epsilon=0.05, z=2.33,
+                            low=n // 2, high=4 * n, threads=1)
+    parts.resample("systematic", count, keep_modes=16, mode_particles=100, wanted=n // 2, cell_xy=CELL_XY,
+                   cell_theta=CELL_THETA, threads=1)
+    np.testing.assert_array_equal(one.particles, parts.particles)
+    assert one.streams == parts.streams and one.size >= count  # the kept modes top the draw up
+
+
+def test_a_plan_refuses_what_is_not_one():
+    good = dict(threshold=0.5, cell_xy=0.5, cell_theta=0.2, epsilon=0.05, z=2.33, low=10, high=100)
+    with pytest.raises(ValueError, match="unknown resampler"):
+        rangelib.ResamplePlan("bogus", **good)
+    for bad in ({"threshold": 1.5}, {"threshold": np.nan}, {"cell_xy": 0.0}, {"epsilon": 0.0}, {"z": -1.0},
+                {"low": 200}):
+        with pytest.raises(ValueError):
+            rangelib.ResamplePlan("systematic", **{**good, **bad})
+
+
+def test_motion_noise_is_box_muller_of_the_philox_blocks():
+    """Particle i's noise is block i of its stream: radii sqrt(-2 log u) of words 0 and 2 and
+    angles 2 pi u of words 1 and 3, u = (w + 1/2) / 2^32 (300 particles: batches and a partial one)."""
+    seed, n = 12345, 300
+    core = rangelib.FilterCore(seed)
+    core.set_particles(np.zeros((n, 3)))
+    stream = core.streams
+    core.predict_gaussian((0.0, 0.0, 0.0), sigma_x=1.0, sigma_y=1.0, sigma_theta=1.0, k_trans=0.0, k_rot=0.0, threads=1)
+    u = (np.array([rangelib.philox4x32(seed, stream, i) for i in range(n)], dtype=float) + 0.5) * 2.0**-32
+    r0, r1 = np.sqrt(-2 * np.log(u[:, 0])), np.sqrt(-2 * np.log(u[:, 2]))
+    a0, a1 = 2 * np.pi * u[:, 1], 2 * np.pi * u[:, 3]
+    np.testing.assert_allclose(core.particles[:, 0], r0 * np.cos(a0), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(core.particles[:, 1], r0 * np.sin(a0), rtol=1e-12, atol=1e-12)
+    heading = (r1 * np.cos(a1) + np.pi) % (2 * np.pi) - np.pi
+    np.testing.assert_allclose(core.particles[:, 2], heading, rtol=1e-12, atol=1e-12)
+
+
+log_values = st.one_of(st.floats(-800.0, 0.0), st.floats(-5.0, 0.0), st.just(-np.inf), st.just(np.nan))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(log_values, min_size=1, max_size=300), st.floats(-1e4, 1e4))
+def test_weigh_is_exp_of_the_log_weights(values, offset):
+    """The new weights are exp(l - max l) normalised (NaN as zero likelihood); those more than
+    708 below the best (under 3e-308 of it) may be 0."""
+    core = rangelib.FilterCore(0)
+    core.set_particles(np.zeros((len(values), 3)))
+    log_l = np.array(values) + offset
+    core.log_likelihoods()[:] = log_l
+    log_mean = core.weigh(threads=1)
+    finite = np.where(np.isnan(log_l), -np.inf, log_l)
+    if not np.isfinite(finite.max()):
+        assert log_mean is None
+        return
+    ref = np.exp(finite - finite.max())
+    np.testing.assert_allclose(core.weights, ref / ref.sum(), rtol=1e-13, atol=1e-300)
+    assert log_mean == pytest.approx(finite.max() + np.log(ref.sum()) - np.log(len(values)), rel=1e-13, abs=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32), st.integers(1, 400), st.integers(1, 40), st.sampled_from(SAMPLERS), st.floats(0.5, 8.0))
+def test_kld_count_is_the_count_of_the_draw_itself(seed, n, factor, sampler, power):
+    """The bins of a draw of `high` are the buckets of the particles it picks: the count the core
+    takes from per-particle pick counts is the one of the indices drawn (the same stream)."""
+    rng = np.random.default_rng(seed)
+    core = rangelib.FilterCore(seed)
+    core.set_particles(cloud(n, seed % 1000))
+    core.set_weights(rng.random(n) ** power + 1e-300)
+    stream, high = core.streams, factor * n
+    got = core.kld_count(sampler, high, cell_xy=CELL_XY, cell_theta=CELL_THETA, epsilon=0.05, z=2.33, low=1, high=high,
+                         threads=1)
+    drawn = rangelib.draw(sampler, core.weights, high, seed=seed, stream=stream)
+    bins = rangelib.occupied_buckets(core.particles[np.unique(drawn)], CELL_XY, CELL_THETA)
+    assert got == rangelib.kld_particles(bins, 0.05, 2.33, 1, high)
