@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import rangelib
-from test_filter_core import cloud
+from test_filter_core import cloud, reference_labels
 
 CELL_XY, CELL_THETA = 0.5, np.deg2rad(10.0)
 SAMPLERS = ["multinomial", "residual", "stratified", "systematic"]
@@ -130,3 +130,34 @@ def test_kld_count_is_the_count_of_the_draw_itself(seed, n, factor, sampler, pow
     drawn = rangelib.draw(sampler, core.weights, high, seed=seed, stream=stream)
     bins = rangelib.occupied_buckets(core.particles[np.unique(drawn)], CELL_XY, CELL_THETA)
     assert got == rangelib.kld_particles(bins, 0.05, 2.33, 1, high)
+
+
+@pytest.mark.parametrize("spread", [0.0, 20.0])
+def test_clusters_of_a_compact_cloud_are_those_of_a_spread_one(spread):
+    """A tracking cloud's buckets span a small box, indexed directly; a few far particles make the
+    box too large and the buckets are hashed: the partition is the connected components either way."""
+    rng = np.random.default_rng(3)
+    particles = cloud(4000, 5)
+    if spread:
+        particles = np.vstack([particles, np.c_[rng.uniform(-spread, spread, (40, 2)), rng.uniform(-np.pi, np.pi, 40)]])
+    got = rangelib.cluster_labels(particles, CELL_XY, CELL_THETA)
+    ref = reference_labels(particles, CELL_XY, CELL_THETA)
+    pairs = np.unique(np.c_[got, ref], axis=0)
+    assert len(pairs) == len(np.unique(got)) == len(np.unique(ref))
+    # Numbered by first appearance, as the hash numbers them.
+    firsts = np.unique(got, return_index=True)[1]
+    assert np.all(np.diff(firsts) > 0)
+    bins = int(np.floor(2 * np.pi / CELL_THETA))
+    keys = np.c_[np.floor(particles[:, :2] / CELL_XY), np.floor((particles[:, 2] + np.pi) / (2 * np.pi / bins)) % bins]
+    assert rangelib.occupied_buckets(particles, CELL_XY, CELL_THETA) == len(np.unique(keys, axis=0))
+
+
+def test_non_finite_poses_get_buckets_of_their_own_and_leave_the_rest_alone():
+    """A NaN or infinite coordinate (its bucket off any box) sends the cloud to the hash table:
+    the finite particles keep the labels the box gave them."""
+    particles = cloud(3000, 2)
+    alone = rangelib.cluster_labels(particles, CELL_XY, CELL_THETA)
+    odd = np.array([[np.nan, 0.0, 0.0], [np.inf, 1.0, 0.0], [0.0, -np.inf, 0.0], [1.0, 2.0, np.nan]])
+    got = rangelib.cluster_labels(np.vstack([particles, odd]), CELL_XY, CELL_THETA)
+    np.testing.assert_array_equal(got[:3000], alone)  # the same numbering: by first appearance
+    assert len(np.unique(got[3000:])) == 4 and not np.isin(got[3000:], alone).any()
