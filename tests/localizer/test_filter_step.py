@@ -111,7 +111,9 @@ def test_weigh_is_exp_of_the_log_weights(values, offset):
         assert log_mean is None
         return
     ref = np.exp(finite - finite.max())
-    np.testing.assert_allclose(core.weights, ref / ref.sum(), rtol=1e-13, atol=1e-300)
+    # The log weights (offset by log(1 / N)) are subtracted at the offset's scale: a few of its ulps.
+    rtol = 1e-13 + 8 * np.finfo(float).eps * (abs(offset) + 10.0)
+    np.testing.assert_allclose(core.weights, ref / ref.sum(), rtol=rtol, atol=1e-300)
     assert log_mean == pytest.approx(finite.max() + np.log(ref.sum()) - np.log(len(values)), rel=1e-13, abs=1e-12)
 
 
