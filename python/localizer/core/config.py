@@ -4,7 +4,7 @@
 ``sensor_model``, ``motion_model``, ``resampler``) and one parameter dataclass per section:
 ``ray_casting``, ``scan``, one section per registered sensor model (``beam``, ...) and motion
 model (``odometry``, ``gaussian``), ``resampling``, ``initialization``, ``recovery``,
-``estimate`` and ``update``. As a mapping (a YAML file) it is the same nesting; files of the
+``estimate``, ``update`` and ``tempering``. As a mapping (a YAML file) it is the same nesting; files of the
 earlier flat layout (``sigma_hit: 5``, ``odom_alpha1: 0.05``, ...) are read through
 :data:`FLAT_KEYS`.
 """
@@ -27,6 +27,7 @@ from localizer.core.recovery import RecoveryParams
 from localizer.core.resampling import RESAMPLERS, ResamplingParams
 from localizer.core.sensors import SENSOR_MODELS
 from localizer.core.sensors.scan import ScanParams
+from localizer.core.tempering import TemperingParams
 from localizer.errors import LocalizerError
 
 
@@ -67,6 +68,7 @@ SECTIONS: dict[str, type[Params]] = {
     "landmarks": LandmarkParams,
     **{name: cls for name, cls in MOTION_MODELS.items() if cls is not None},
     "resampling": ResamplingParams,
+    "tempering": TemperingParams,
     "initialization": InitParams,
     "recovery": RecoveryParams,
     "estimate": EstimateParams,

@@ -78,6 +78,9 @@ class ParticleFilter:
         Augmented MCL's likelihood averages (``recovery`` section).
     injected : int
         How many random particles augmented MCL has injected.
+    beta : float
+        The exponent of the last update's likelihood, 1 when untempered (``tempering`` section,
+        :mod:`localizer.core.tempering`).
     sensor_model
         The selected sensor model (``log_weights``), built on first use (a run of landmarks
         alone never builds it).
@@ -112,6 +115,7 @@ class ParticleFilter:
         self.weight_resets = 0
         self.resamples = 0
         self.injected = 0
+        self.beta = 1.0
         self.recovery = RecoveryRule(cfg.recovery)
         self._spawn: SpawnRegion | None = None
 
@@ -242,16 +246,18 @@ class ParticleFilter:
 
     def _weigh(self, log_w: np.ndarray, out: np.ndarray, readings: int, squash: float) -> None:
         """Multiply the weights by a measurement's likelihoods (log (N,), of ``readings`` readings
-        each raised to ``squash``; in the core's scratch ``out`` or copied there), normalise in C++
-        (NaN counts as zero likelihood; no finite weight resets them to uniform), and resample if
-        the ESS is low."""
+        each raised to ``squash``; in the core's scratch ``out`` or copied there, and tempered there),
+        normalise in C++ (NaN counts as zero likelihood; no finite weight resets them to uniform),
+        and resample if the ESS is low."""
         if log_w is not out:
             out[:] = log_w
+        # Tempering: L^beta when the full likelihood would collapse the cloud (core/tempering.py).
+        self.beta = self.config.tempering.temper(out, self.core.weights)
         log_mean = self.core.weigh(threads=self.threads)
         if log_mean is None:
             self.weight_resets += 1
         elif self.recovery.enabled:  # only a rule that injects needs the averages (and the beam count)
-            self.recovery.observe(log_mean, readings, squash)
+            self.recovery.observe(log_mean, readings, squash * self.beta)
         if should_resample(self.core.ess, self.core.size, self._threshold):
             self.resample()
 

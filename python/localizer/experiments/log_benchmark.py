@@ -10,12 +10,13 @@ Run as a script it prints a Markdown table::
 
     python -m localizer.experiments.log_benchmark --map ../shared/data/cmu-wean/wean.dat.gz \\
         --log ../shared/data/cmu-wean/robotdata1.log.gz --log ../shared/data/cmu-wean/robotdata2.log.gz --seeds 10 \\
-        [--profile cmu-wean] [--sensor-model likelihood_field]
+        [--profile cmu-wean] [--sensor-model likelihood_field] [--set tempering.enabled=false]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +49,7 @@ class LogRun:
     wall_seconds: float
     final_pose: tuple[float, float, float]
     fit: FitReport | None
+    posterior: str = "-"
 
     @property
     def scan_share(self) -> float:
@@ -67,22 +69,22 @@ class LogRun:
         x, y, theta = self.final_pose
         final = f"({x:.1f}, {y:.1f}, {np.degrees(theta):.0f} deg)"
         if self.fit is None:
-            return f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | no | - | - | - | - | - | - | - | {final} | no |"
+            return f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | no | - | - | - | - | - | - | - | {final} | {self.posterior} | no |"
         return (
             f"| {self.log} | {self.seed} | {self.wall_seconds:.1f} | {self.converged_scan} of {self.scans} "
             f"| {np.median(self.fit.agreement):.2f} | {self.scan_share:.3f} "
             f"| {np.median(self.fit.corrected_agreement):.2f} ({self.fit.median_residual * 100:+.0f} cm) "
             f"| {self.fit.median_offset_xy * 100:.1f} | {np.degrees(self.fit.median_offset_theta):.2f} "
             f"| {self.fit.corrected_median_offset_xy * 100:.1f} | {np.degrees(self.fit.corrected_median_offset_theta):.2f} "
-            f"| {final} | {'yes' if self.succeeded else 'no'} |"
+            f"| {final} | {self.posterior} | {'yes' if self.succeeded else 'no'} |"
         )
 
 
 HEADER = (
     "| log | seed | replay s | converged at scan | median beam agreement (20 cm) | scans with >= 70% agreement "
     "| median agreement without the median residual | local search median offset cm | deg "
-    "| same, readings without the residual, cm | deg | final pose | success |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "| same, readings without the residual, cm | deg | final pose | final posterior (modes' weights) | success |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -113,7 +115,9 @@ def run_log(map: Map, log: str | Path, seed: int, config: RunConfig | None = Non
         fit = scan_fit.measure(result.poses, result.ranges, result.angles, first=result.converged_scan,
                                search_every=search_every)
     final = tuple(float(v) for v in result.estimate.pose)
-    return LogRun(Path(log).name, seed, result.scans, result.converged_scan, result.wall_seconds, final, fit)
+    posterior = "-" if result.posterior is None else (
+        f"{result.posterior.state} {' / '.join(f'{m.weight:.2f}' for m in result.posterior.modes[:4])}")
+    return LogRun(Path(log).name, seed, result.scans, result.converged_scan, result.wall_seconds, final, fit, posterior)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -125,10 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--profile", choices=profiles(), help="start from this shipped profile instead of the defaults")
     parser.add_argument("--sensor-model", choices=list(SENSOR_MODELS), help="the sensor model (default: the configuration's)")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="filter parameters for every run (section.key=JSON, e.g. tempering.enabled=true)")
     args = parser.parse_args(argv)
     config = load_config(None, args.profile)
     if args.sensor_model is not None:
         config = config.with_filter(sensor_model=args.sensor_model)
+    if args.set:
+        config = config.with_filter(**{key: json.loads(value) for key, _, value in (item.partition("=") for item in args.set)})
     start = time.perf_counter()
     map = load_map(args.map)
     print(f"map loaded in {time.perf_counter() - start:.1f} s\n\n{HEADER}", flush=True)
