@@ -251,8 +251,8 @@ class ParticleFilter:
         and resample if the ESS is low."""
         if log_w is not out:
             out[:] = log_w
-        # Tempering: L^beta when the full likelihood would collapse the cloud (core/tempering.py).
-        self.beta = self.config.tempering.temper(out, self.core.weights)
+        # Tempering: L^beta when the full likelihood would collapse a spread cloud (core/tempering.py).
+        self.beta = self.config.tempering.temper(out, self.core.weights, spread=self.n > self.config.particles)
         log_mean = self.core.weigh(threads=self.threads)
         if log_mean is None:
             self.weight_resets += 1

@@ -53,6 +53,7 @@ class TemperingParams(Params):
 
     enabled: bool = param(False, "temper a measurement whose full likelihood would leave fewer than ess_fraction * N effective particles")
     ess_fraction: float = param(0.5, "tau in (0, 1): a tempered update keeps a conditional ESS of at least tau * N particles")
+    while_spread: bool = param(True, "only while the cloud is spread: KLD-sampling keeps more than `particles` (false: on every update)")
     tolerance: float = param(0.01, "relative precision of the exponent beta, in (0, 1): the largest qualifying beta within 1 + tolerance")
 
     def problems(self) -> list[str]:
@@ -104,12 +105,14 @@ class TemperingParams(Params):
             root = max(low, root - step)
         return math.exp(root)
 
-    def temper(self, log_likelihoods: np.ndarray, weights: np.ndarray) -> float:
+    def temper(self, log_likelihoods: np.ndarray, weights: np.ndarray, spread: bool = True) -> float:
         """Scale ``log_likelihoods`` (N,) by :meth:`exponent` in place; returns the exponent.
 
-        An exponent of 1 leaves the array untouched (bit for bit).
+        ``spread``: whether the cloud is spread (more particles than the tracking count), which
+        ``while_spread`` requires. An exponent of 1 leaves the array untouched (bit for bit).
         """
-        beta = self.exponent(log_likelihoods, weights) if self.enabled else 1.0
+        applies = self.enabled and (spread or not self.while_spread)
+        beta = self.exponent(log_likelihoods, weights) if applies else 1.0
         if beta < 1.0:
             log_likelihoods *= beta
         return beta
