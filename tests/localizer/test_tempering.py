@@ -209,9 +209,9 @@ def test_tempering_keeps_both_aliased_rooms_until_the_pillar_is_seen_then_picks_
 @pytest.mark.slow
 def test_over_seeds_the_tempered_filter_never_ends_converged_in_the_wrong_room() -> None:
     # Untempered, every seed collapses onto one room before the pillar; tempered, every seed ends in
-    # the right one (on seeds 0-7 the untempered filter ends in the wrong one, weight 1.0, in about half).
+    # the right one (on seeds 0-7 the untempered filter ends converged in the wrong one, weight 1.0, in 3).
     for seed in range(8):
         early, _, _ = rooms_replays(seed, tempering=False)
-        assert max(room_shares(early)) > 0.99
+        assert early.summary()["posterior"]["state"] == "converged" and max(room_shares(early)) > 0.9
         _, final, truth = rooms_replays(seed, tempering=True)
         assert ends_in_the_right_room(final, truth), seed
