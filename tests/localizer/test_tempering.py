@@ -124,6 +124,14 @@ def test_the_filter_tempers_a_collapsing_update_to_tau_n_and_leaves_others_bit_i
     assert loose.beta == 1.0 and loose.weights.tobytes() == off.weights.tobytes()
 
 
+def test_while_spread_a_cloud_of_the_tracking_count_is_not_tempered_unless_asked() -> None:
+    fixed = {"initial_particles_factor": 1.0, "resampling.threshold": 0.0, "tempering.enabled": True}
+    tracking = scanned_filter(fixed)  # 1,000 particles, the tracking count: not spread
+    assert tracking.n == 1000 and tracking.beta == 1.0
+    every = scanned_filter({**fixed, "tempering.while_spread": False})
+    assert 0.0 < every.beta < 1.0 and every.ess >= 0.5 * every.n * (1 - 1e-6)
+
+
 RES = 0.05
 ROOM = 80  # cells: two 4 x 3 m rooms side by side
 TWIN = (ROOM + 1) * RES

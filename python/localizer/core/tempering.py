@@ -18,11 +18,16 @@ likelihood allows it, so an update that does not degenerate the cloud is unchang
 
 The remaining ``L^(1 - beta)`` is not carried over: ``beta`` starts at 1 again on every scan, and the
 next scans, taken from other poses as the robot moves, bring that evidence again. The filter is
-then slower to commit than exact Bayes while it is spread (a few more scans), and never faster;
-while tracking, a cloud that the motion noise spreads about as wide as one scan's likelihood keeps
-an ESS near 0.6 N (three dimensions of ~0.85 each for equal widths), above the default 0.5, so the
-tracking updates stay untempered. The same rule therefore applies on every update, with no switch
-between a "global" and a "tracking" phase.
+then slower to commit than exact Bayes while it is spread (a few more scans), and never faster.
+
+When it applies (``while_spread``): only while KLD-sampling keeps more particles than the tracking
+count ``particles``, i.e. while the posterior covers more bins than a tracking cloud (a global
+start, a kidnapped robot's search). A tracking cloud that the motion noise spreads wider than one
+scan's likelihood (as in heading on a sharp beam model) would otherwise be tempered on every
+update, its evidence discarded scan after scan: measured on the simulation table, that doubled
+the tracking errors (BENCHMARKS.md, "Tempering the likelihood while the cloud is spread"). A filter
+of a fixed particle count (``initial_particles_factor`` 1) is never spread by this test; set
+``while_spread: false`` to temper it on every update.
 
 ``CESS(beta)`` does not increase with ``beta`` (its log is ``2 K(beta) - K(2 beta)`` for the convex
 cumulant ``K(beta) = log sum_i w_i L_i^beta``), and with ``D`` the spread of the finite
@@ -51,7 +56,7 @@ class TemperingParams(Params):
 
     section = "tempering"
 
-    enabled: bool = param(False, "temper a measurement whose full likelihood would leave fewer than ess_fraction * N effective particles")
+    enabled: bool = param(True, "temper a measurement whose full likelihood would leave fewer than ess_fraction * N effective particles")
     ess_fraction: float = param(0.5, "tau in (0, 1): a tempered update keeps a conditional ESS of at least tau * N particles")
     while_spread: bool = param(True, "only while the cloud is spread: KLD-sampling keeps more than `particles` (false: on every update)")
     tolerance: float = param(0.01, "relative precision of the exponent beta, in (0, 1): the largest qualifying beta within 1 + tolerance")
