@@ -105,8 +105,11 @@ def test_landmarks_alone_track_the_drive(basement_map, drive, landmarks, corresp
 
 def test_landmarks_alone_localize_globally(basement_map, drive, landmarks):
     result = replay(basement_map, only(drive, Scan), config(particles=2000), landmarks=landmarks)
-    assert result.converged and result.converged_scan <= SETTLE
-    position, heading = errors(result.poses[SETTLE:], drive.scan_truth[SETTLE:])
+    # Tempering keeps half the effective sample per observation while the cloud is spread: settled
+    # within 3 s (untempered: 1 s).
+    assert result.converged and result.converged_scan <= 3 * SETTLE
+    first = result.converged_scan
+    position, heading = errors(result.poses[first:], drive.scan_truth[first:])
     assert position < 2 * SIGMA_R
     assert heading < 2 * SIGMA_PHI
 
