@@ -6,6 +6,7 @@ import argparse
 import importlib
 import signal
 import sys
+from collections.abc import Sequence
 from importlib import metadata
 from types import FrameType
 
@@ -16,14 +17,20 @@ from localizer.errors import LocalizerError
 COMMANDS = ("demo", "run", "config", "simulate", "eval", "bag_info", "map", "refine", "sweep", "calibrate")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of the one ``argv`` names first (``run``, ``bag-info``).
+
+    Only the named command's module is imported then: the others pull in libraries (scipy.stats,
+    matplotlib, Ray) that would make every start as slow as the slowest command's.
+    """
+    named = argv[0].replace("-", "_") if argv else None
     parser = argparse.ArgumentParser(
         prog="localizer",
         description="Monte Carlo localization of a 2D laser robot in a known occupancy-grid map.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMANDS:
+    for name in (named,) if named in COMMANDS else COMMANDS:
         try:
             module = importlib.import_module(f"localizer.commands.{name}")
         except ModuleNotFoundError as error:
@@ -49,7 +56,8 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``localizer`` script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv).parse_args(argv)
     try:
         previous = signal.signal(signal.SIGTERM, _terminate)
     except ValueError:  # not the main thread: signals stay as they are

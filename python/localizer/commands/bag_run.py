@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
-
+from typing import TYPE_CHECKING, Any
 
 from localizer.errors import LocalizerError
-from localizer.io.bag_writer import ResultBag, result_bag_path
-from localizer.io.ros_bag import BagReader
 from localizer.replay import ReplayStep
+
+if TYPE_CHECKING:  # rosbags is imported by a bag run only: a CMU log run starts without it
+    from localizer.io.bag_writer import ResultBag
+    from localizer.io.ros_bag import BagReader
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,6 +53,8 @@ def check_arguments(args: argparse.Namespace) -> None:
 
 def open_reader(args: argparse.Namespace) -> BagReader:
     """The bag's record stream, as the flags configure it."""
+    from localizer.io.ros_bag import BagReader
+
     return BagReader(args.bag, scan_topic=args.scan_topic, odom_topic=args.odom_topic, odom_frame=args.odom_frame,
                      base_frame=args.base_frame, laser_pose=args.laser_pose)  # fmt: skip
 
@@ -69,6 +72,8 @@ class ResultRecorder:
     """
 
     def __init__(self, out_dir: Path, reader: BagReader) -> None:
+        from localizer.io.bag_writer import result_bag_path
+
         self.path = result_bag_path(out_dir, reader.ros)
         self.reader = reader
         self.bag: ResultBag | None = None
@@ -78,6 +83,8 @@ class ResultRecorder:
         if scan.stamp_ns is None:
             raise LocalizerError(f"{scan.source}: a scan without an exact stamp cannot go into a bag")
         if self.bag is None:
+            from localizer.io.bag_writer import ResultBag
+
             storage = self.reader.storage if self.reader.ros == 2 else "sqlite3"
             self.bag = ResultBag(self.path, self.reader.ros, storage, odom_frame=self.reader.odom_frame).__enter__()
         self.bag.scan(scan.stamp_ns, step.pose, scan.odometry)
