@@ -62,3 +62,13 @@ def ray_local():
     ray.init(num_cpus=2, include_dashboard=False, logging_level="WARNING")
     yield ray
     ray.shutdown()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def user_cache(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """The user's cache directory (XDG_CACHE_HOME) of the session, and of the commands it starts:
+    a temporary one, so that tests neither fill nor read the real one."""
+    with pytest.MonkeyPatch.context() as patch:
+        directory = tmp_path_factory.mktemp("xdg-cache")
+        patch.setenv("XDG_CACHE_HOME", str(directory))
+        yield directory

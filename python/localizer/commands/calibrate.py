@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 
-from localizer.calibration_plot import plot_residuals
 from localizer.commands.map import converged_time
 from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
 from localizer.core.grid_map import Map
@@ -175,6 +174,8 @@ def write_outputs(out: OutputDir, args: argparse.Namespace, config: RunConfig, m
     }  # fmt: skip
     out.write_text("calibration.json", json.dumps(report, indent=2) + "\n")
     title = f"{args.log.name}: {model} model fitted to {fit.beams} beams of {provenance['scans_used']} scans"
+    from localizer.calibration_plot import plot_residuals  # matplotlib only once a plot is drawn
+
     out.wrote(plot_residuals(out / "residuals.png", fit, data, title=title).name)
     return calibrated
 

@@ -16,12 +16,16 @@ outputs of the scans so far, ``summary.json`` saying ``"status": "interrupted"``
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from localizer.caster_cache import CACHED_METHODS, cached_caster
 from localizer.commands import bag_run
 from localizer.commands.map_args import add_map_arguments, load_map_of, map_config
 from localizer.core.casters import METHODS
@@ -30,6 +34,7 @@ from localizer.core.grid_map import Map
 from localizer.core.sensors import SENSOR_MODELS
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import count_scans, read_cmu_log
+from localizer.io.records import Record, Scan
 from localizer.outputs import OutputDir, partial_path, write_text_atomic
 from localizer.replay import ReplayResult, ReplayStep, replay
 from localizer.run_config import RunConfig, load_config, profiles
@@ -67,6 +72,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--threads", type=int, help=f"ray-casting threads, 0 = all cores (default {defaults.ray_casting.threads})")
     parser.add_argument("--animate", action="store_true", help="also write replay.mp4 (ffmpeg from imageio-ffmpeg)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="build the ray caster afresh instead of reading it from the user's cache "
+                        "($XDG_CACHE_HOME/localizer/casters), and do not store it there")
     parser.add_argument("--landmarks", type=Path, metavar="FILE",
                         help="landmark map (YAML list of id, x, y): the log's LM lines update the filter")
     parser.add_argument("--skip-bad-lines", action="store_true", help="skip malformed log lines instead of stopping")
@@ -117,8 +125,10 @@ def check_beams(requested: int | None, step: ReplayStep) -> None:
 
 
 def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, result: ReplayResult, bad_lines: list[int],
-                  bag: dict | None = None) -> None:  # fmt: skip
-    """summary.json: inputs, parameters and the run's figures (and ``bag``: how a bag was read)."""
+                  bag: dict | None = None, caster_cache: str = "off") -> None:  # fmt: skip
+    """summary.json: inputs, parameters and the run's figures (and ``bag``: how a bag was read;
+    ``caster_cache``: the ray caster was read from the cache, "hit", built and stored, "miss", or
+    neither, "off")."""
     inputs = {"map": str(args.map), "log": str(args.log), "landmarks": str(args.landmarks) if getattr(args, "landmarks", None) else None} if bag is None else {
         "map": str(args.map) if args.map is not None else f"{args.bag}:{args.map_topic}", **bag}
     summary = {
@@ -127,6 +137,7 @@ def write_summary(path: Path, args: argparse.Namespace, config: RunConfig, resul
         "method": config.filter.ray_casting.method,
         "particles": config.filter.particles,
         "beams": config.filter.scan.beams,
+        "caster_cache": caster_cache,
         "initial_pose": list(args.initial_pose) if args.initial_pose else None,
         **result.summary(),
         "bad_lines_skipped": len(bad_lines),
@@ -189,9 +200,10 @@ def run(args: argparse.Namespace) -> int:
     tum = out / "trajectory.tum"
     try:
         with reader:
+            caster, records, caster_cache = shared_caster(map, config, reader, use_cache=not args.no_cache)
             result = replay(
                 map,
-                reader,
+                records,
                 config.filter,
                 initial_pose=np.array(args.initial_pose) if args.initial_pose else None,
                 tum_path=partial_path(tum),
@@ -201,6 +213,7 @@ def run(args: argparse.Namespace) -> int:
                 keep_ranges=args.bag is None,
                 landmarks=landmarks,
                 interruptible=True,
+                caster=caster,
             )
     finally:
         if bar is not None:
@@ -214,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
     bad_lines = getattr(reader, "bad_lines", [])
     bag = bag_run.summary(reader) if args.bag is not None else None
 
-    write_summary(out / "summary.json", args, config, result, bad_lines, bag)
+    write_summary(out / "summary.json", args, config, result, bad_lines, bag, caster_cache)
     out.wrote("summary.json")
     from localizer.plots import plot_replay
 
@@ -248,6 +261,35 @@ def run(args: argparse.Namespace) -> int:
               + ("" if result.posterior is None else f"; at the end: {result.posterior.text()}"))
         print(out.listing())
     return 130 if result.interrupted else 0
+
+
+def shared_caster(map: Map, config: RunConfig, records: Iterable[Record], *,
+                  use_cache: bool) -> tuple[Any, Iterator[Record], str]:  # fmt: skip
+    """The ray caster for the replay from the user's cache (:mod:`localizer.caster_cache`), when
+    the sensor model casts rays with a method the cache keeps.
+
+    The caster is capped at the range the filter would cap it at, the first scan's: the records
+    up to it are read here and handed back in front of the rest.
+
+    Returns
+    -------
+    caster or None, iterator of records, str
+        The caster (None: the filter builds its own), the records, and "hit" (read from the
+        cache), "miss" (built and stored) or "off" (no cache used).
+    """
+    filter_config = config.filter
+    casting = filter_config.ray_casting
+    records = iter(records)
+    if not (use_cache and SENSOR_MODELS[filter_config.sensor_model].casts_rays and casting.method in CACHED_METHODS):
+        return None, records, "off"
+    head: list[Record] = []
+    for record in records:
+        head.append(record)
+        if isinstance(record, Scan):
+            cap = filter_config.scan.range_cap(record.range_max)
+            caster, hit = cached_caster(map.grid, casting.method, cap, casting.theta_bins)
+            return caster, itertools.chain(head, records), "hit" if hit else "miss"
+    return None, iter(head), "off"  # no scan: nothing to cast for
 
 
 def ground_truth(args: argparse.Namespace) -> np.ndarray | None:

@@ -39,14 +39,16 @@ class SensorModel(Protocol):
 
 @dataclass(frozen=True)
 class SensorModelEntry:
-    """A registered sensor model: its parameter class and the callable that builds it."""
+    """A registered sensor model: its parameter class, the callable that builds it, and whether
+    it casts rays (then a caster built beforehand may be given to ``build`` as ``caster``)."""
 
     params: type[Params]
     build: Callable[..., Any]
+    casts_rays: bool = False
 
 
 SENSOR_MODELS: dict[str, SensorModelEntry] = {
-    "beam": SensorModelEntry(BeamParams, BeamModel),
+    "beam": SensorModelEntry(BeamParams, BeamModel, casts_rays=True),
     "likelihood_field": SensorModelEntry(LikelihoodFieldParams, LikelihoodFieldModel),
     "likelihood_field_prob": SensorModelEntry(LikelihoodFieldProbParams, LikelihoodFieldProbModel),
 }
