@@ -117,7 +117,8 @@ def _crc32(path: Path) -> tuple[int, int]:
 
 def _load(data: Path, meta: Path, grid: rangelib.OccupancyGrid, method: str, max_range: float, theta_bins: int) -> Any:
     """The entry's caster, or None when it is missing or not exactly what was asked for."""
-    cls, kwargs = METHODS[method]
+    cls: Any = METHODS[method][0]  # CDDT or GiantLUT: both have load
+    kwargs = METHODS[method][1]
     try:
         expected = json.loads(meta.read_text())
         if _crc32(data) != (expected["bytes"], expected["crc32"]):
