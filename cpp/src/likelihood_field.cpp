@@ -4,6 +4,7 @@
 #include "rangelib/likelihood_field_kernel.hpp"
 #include "rangelib/parallel.hpp"
 #include "rangelib/sincos.hpp"
+#include "rangelib/tile_order.hpp"
 #if defined(__AVX2__) && defined(__FMA__)
 #include "rangelib/likelihood_field_simd.hpp"
 #endif
@@ -22,6 +23,10 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kPi = 3.14159265358979323846;
+// Poses over more cells than this are weighed tile by tile (PoseFrame::order): their levels are
+// then over half a MiB, a small core's L2, and missed in a random order; sorting a tighter cloud
+// would only cost. A tile's levels are 32 rows of one 64-byte cache line.
+constexpr double kSpreadCells = 512.0 * 512.0, kTileCells = 32.0;
 
 /// The build's inner loop: the widest vector path it has (grids up to 32765 cells a side: the
 /// vector paths form cell indices from 16-bit rows and columns), else the scalar one.
@@ -29,7 +34,7 @@ void weigh_block(const FieldLookup& f, const LaserBlock& b, std::size_t count, c
                  const double* ey, std::size_t k, std::uint32_t* acc) {
 #if defined(__AVX2__) && defined(__FMA__)
   if (f.wb <= kMaxSimdSide && f.hb <= kMaxSimdSide) {
-#if defined(__AVX512F__)
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
     weigh_block_avx512(f, b, count, ex, ey, k, acc);
 #else
     weigh_block_avx2(f, b, count, ex, ey, k, acc);
@@ -261,13 +266,26 @@ class LikelihoodField::PoseFrame {
     ay_ = g.world_to_grid({0.0, 1.0}) - t_;
   }
 
-  /// Fills `block` with poses [b0, b0 + count) (count > 0), valid[i] = pose finite; lanes
-  /// past count and non-finite poses get NaN positions, which land on the ring.
-  void fill(const double* poses, std::size_t b0, std::size_t count, LaserBlock& block,
-            bool* valid) const {
+  /// The order in which to weigh the poses over a field of wb x hb values: the given one
+  /// (empty) unless they spread over more than kSpreadCells cells, then by tiles of kTileCells
+  /// (tile_order), so that a block's endpoints find many cells of the blocks before in the cache.
+  std::vector<std::uint32_t> order(const double* poses, std::size_t n, int wb, int hb) const {
+    return tile_order(n, wb, hb, kTileCells, kSpreadCells, [&](std::size_t i, double& gx, double& gy) {
+      const double* p = poses + 3 * i;
+      gx = (t_.x() + (ax_.x() * p[0] + ay_.x() * p[1])) + bias_x_;
+      gy = (t_.y() + (ax_.y() * p[0] + ay_.y() * p[1])) + bias_y_;
+    });
+  }
+
+  /// Fills `block` with poses [b0, b0 + count) (count > 0) of `order` (null: the given order),
+  /// valid[i] = pose finite; lanes past count and non-finite poses get NaN positions, which
+  /// land on the ring.
+  void fill(const double* poses, const std::uint32_t* order, std::size_t b0, std::size_t count,
+            LaserBlock& block, bool* valid) const {
     alignas(64) double x[LaserBlock::kSize], y[LaserBlock::kSize], heading[LaserBlock::kSize];
     for (std::size_t i = 0; i < LaserBlock::kSize; ++i) {
-      const double* p = poses + 3 * (b0 + std::min(i, count - 1));
+      const std::size_t at = b0 + std::min(i, count - 1);
+      const double* p = poses + 3 * (order ? order[at] : at);
       valid[i] = i < count && std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
       x[i] = valid[i] ? p[0] : kNaN;
       y[i] = valid[i] ? p[1] : kNaN;
@@ -299,14 +317,15 @@ void LikelihoodField::weigh(const double* poses, std::size_t n, const std::vecto
   const PoseFrame frame(*grid_, params.laser_pose, col0_, row0_);
   const std::size_t k = ex.size();
   const double base = double(k) * logs->lo;
-  parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
+  const std::vector<std::uint32_t> order = frame.order(poses, n, wb_, hb_);
+  parallel_for_blocks(n, LaserBlock::kSize, threads, [&](std::size_t b, std::size_t e) {
     LaserBlock block;
     alignas(64) std::uint32_t acc[LaserBlock::kSize];
     std::uint64_t total[LaserBlock::kSize];
     bool valid[LaserBlock::kSize];
     for (std::size_t b0 = b; b0 < e; b0 += LaserBlock::kSize) {
       const std::size_t count = std::min(LaserBlock::kSize, e - b0);
-      frame.fill(poses, b0, count, block, valid);
+      frame.fill(poses, order.data(), b0, count, block, valid);
       std::fill(total, total + count, std::uint64_t(0));
       for (std::size_t j0 = 0; j0 < k; j0 += kBeamsPerPass) {
         weigh_block(f, block, (count + 15) / 16 * 16, ex.data() + j0, ey.data() + j0,
@@ -315,7 +334,8 @@ void LikelihoodField::weigh(const double* poses, std::size_t n, const std::vecto
       }
       for (std::size_t i = 0; i < count; ++i) {
         const double ll = params.squash * (base + logs->step * double(total[i]));
-        out[b0 + i] = !valid[i] ? kNaN : params.log ? ll : std::exp(ll);
+        out[order.empty() ? b0 + i : order[b0 + i]] =
+            !valid[i] ? kNaN : params.log ? ll : std::exp(ll);
       }
     }
   });
@@ -354,7 +374,8 @@ void LikelihoodField::count_hits(const double* poses, std::size_t n,
   const PoseFrame frame(*grid_, laser, col0_, row0_);
   std::mutex merge;
   std::fill(hits, hits + k, 0u);
-  parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
+  const std::vector<std::uint32_t> order = frame.order(poses, n, wb_, hb_);
+  parallel_for_blocks(n, LaserBlock::kSize, threads, [&](std::size_t b, std::size_t e) {
     // A chunk's own counters, added in under the lock: integer sums, so the order of the
     // merges does not matter.
     std::vector<std::uint32_t> local(k, 0u);
@@ -362,7 +383,7 @@ void LikelihoodField::count_hits(const double* poses, std::size_t n,
     bool valid[LaserBlock::kSize];
     for (std::size_t b0 = b; b0 < e; b0 += LaserBlock::kSize) {
       const std::size_t count = std::min(LaserBlock::kSize, e - b0);
-      frame.fill(poses, b0, count, block, valid);
+      frame.fill(poses, order.data(), b0, count, block, valid);
       count_block(f, block, (count + 15) / 16 * 16, ex.data(), ey.data(), k, below,
                   local.data());
     }

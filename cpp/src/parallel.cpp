@@ -199,4 +199,11 @@ void parallel_for(std::size_t n, int threads,
   if (job.error) std::rethrow_exception(job.error);
 }
 
+void parallel_for_blocks(std::size_t n, std::size_t block, int threads,
+                         const std::function<void(std::size_t, std::size_t)>& body) {
+  parallel_for((n + block - 1) / block, threads, [&](std::size_t b, std::size_t e) {
+    body(b * block, std::min(n, e * block));
+  });
+}
+
 }  // namespace rangelib

@@ -18,9 +18,10 @@ constexpr int kMaxSimdSide = 32767;
 /// Ring cell indices of eight lanes from their truncated biased columns and rows (as
 /// _mm256_cvttpd_epi32 gives them: exact for the coordinates that matter, >= 0 and below
 /// 2^31; the rest, NaN included, come out negative or large). Columns and rows are packed to
-/// int16 with saturation, clamped onto the ring, interleaved as (col, row) pairs, and
-/// row * wb + col formed in one multiply-add: five instructions for eight lanes, where
-/// clamping in 32 bits and a 32-bit multiply took eleven.
+/// int16 with saturation, clamped onto the ring by an unsigned minimum (a negative one lands on
+/// the far ring instead of the near one, ring_cell's 0: both hold the cap), interleaved as
+/// (col, row) pairs, and row * wb + col formed in one multiply-add: four instructions for eight
+/// lanes, where clamping in 32 bits and a 32-bit multiply took eleven.
 class RingIndex {
  public:
   explicit RingIndex(const FieldLookup& f)
@@ -35,8 +36,7 @@ class RingIndex {
   __m256i operator()(__m256i col, __m256i row) const {
     // Per 128-bit half: (col[0..3], row[0..3]) as int16.
     const __m256i packed = _mm256_packs_epi32(col, row);
-    const __m256i clamped =
-        _mm256_min_epi16(_mm256_max_epi16(packed, _mm256_setzero_si256()), last_);
+    const __m256i clamped = _mm256_min_epu16(packed, last_);
     return _mm256_madd_epi16(_mm256_shuffle_epi8(clamped, pairs_), weights_);
   }
 
@@ -52,40 +52,61 @@ inline __m256i gather_field(const FieldLookup& f, __m256i index) {
   return _mm256_and_si256(words, _mm256_set1_epi32(0xFFFF));
 }
 
-#if defined(__AVX512F__)
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+/// Ring cell indices of sixteen lanes, given as two vectors of eight biased columns and rows,
+/// in 64-bit lanes: each conversion and clamp is one instruction, where the 32-bit conversion
+/// takes two and the 16-bit packing of RingIndex five more for eight lanes. Truncated (NaN and
+/// anything beyond int64 come out as its minimum), then clamped by an unsigned minimum to the
+/// ring's last column or row, so that a negative one lands on the far ring instead of the near
+/// one (ring_cell's 0): both hold the cap. row * wb + col in 64 bits (both below 2^15), and the
+/// low halves of the two vectors joined into one of sixteen 32-bit indices.
+class RingIndex16 {
+ public:
+  explicit RingIndex16(const FieldLookup& f)
+      : last_col_(_mm512_set1_epi64(f.wb - 1)),
+        last_row_(_mm512_set1_epi64(f.hb - 1)),
+        wb_(_mm512_set1_epi64(f.wb)),
+        low_halves_(_mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30)) {}
+
+  __m512i operator()(__m512d gx0, __m512d gy0, __m512d gx1, __m512d gy1) const {
+    return _mm512_permutex2var_epi32(eight(gx0, gy0), low_halves_, eight(gx1, gy1));
+  }
+
+ private:
+  __m512i eight(__m512d gx, __m512d gy) const {
+    // The masked forms (all lanes kept): GCC 12 warns about the plain ones' undefined source.
+    const __m512i col = _mm512_maskz_min_epu64(0xFF, _mm512_cvttpd_epi64(gx), last_col_);
+    const __m512i row = _mm512_maskz_min_epu64(0xFF, _mm512_cvttpd_epi64(gy), last_row_);
+    return _mm512_add_epi64(_mm512_maskz_mul_epu32(0xFF, row, wb_), col);
+  }
+
+  __m512i last_col_, last_row_, wb_, low_halves_;
+};
+
 /// Sixteen poses per pass, as two vectors of eight for the coordinates and one gather of
 /// sixteen values.
 inline void weigh_block_avx512(const FieldLookup& f, const LaserBlock& b, std::size_t count,
                                const double* ex, const double* ey, std::size_t k,
                                std::uint32_t* acc) {
-  const RingIndex ring(f);
+  const RingIndex16 ring(f);
   const __m512i low16 = _mm512_set1_epi32(0xFFFF);
   for (std::size_t i = 0; i < count; i += 16) {
-    __m512d x[2], y[2], c[2], s[2];
-    for (int g = 0; g < 2; ++g) {
-      x[g] = _mm512_load_pd(b.x + i + 8 * g);
-      y[g] = _mm512_load_pd(b.y + i + 8 * g);
-      c[g] = _mm512_load_pd(b.c + i + 8 * g);
-      s[g] = _mm512_load_pd(b.s + i + 8 * g);
-    }
+    const __m512d x0 = _mm512_load_pd(b.x + i), y0 = _mm512_load_pd(b.y + i),
+                  c0 = _mm512_load_pd(b.c + i), s0 = _mm512_load_pd(b.s + i);
+    const __m512d x1 = _mm512_load_pd(b.x + i + 8), y1 = _mm512_load_pd(b.y + i + 8),
+                  c1 = _mm512_load_pd(b.c + i + 8), s1 = _mm512_load_pd(b.s + i + 8);
     __m512i sum = _mm512_setzero_si512();
     for (std::size_t j = 0; j < k; ++j) {
       const __m512d bx = _mm512_set1_pd(ex[j]), by = _mm512_set1_pd(ey[j]);
-      __m256i index[2];
-      for (int g = 0; g < 2; ++g) {
-        const __m512d gx = _mm512_fnmadd_pd(s[g], by, _mm512_fmadd_pd(c[g], bx, x[g]));
-        const __m512d gy = _mm512_fmadd_pd(c[g], by, _mm512_fmadd_pd(s[g], bx, y[g]));
-        // The masked forms of the conversion and the gather (all lanes kept): GCC 12 warns
-        // about the plain ones' undefined source operand.
-        index[g] = ring(_mm512_maskz_cvttpd_epi32(0xFF, gx), _mm512_maskz_cvttpd_epi32(0xFF, gy));
-      }
-      // The masked inserts (all lanes kept): GCC 12 warns about the plain one's undefined source.
-      const __m512i zero = _mm512_setzero_si512();
-      const __m512i low = _mm512_mask_inserti64x4(zero, 0xFF, zero, index[0], 0);
-      const __m512i both = _mm512_mask_inserti64x4(low, 0xFF, low, index[1], 1);
-      // 32-bit words at 2-byte steps (uint16 has no gather), the high half dropped.
-      const __m512i words = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), 0xFFFF, both,
-                                                        f.field, 2);
+      const __m512i index =
+          ring(_mm512_fnmadd_pd(s0, by, _mm512_fmadd_pd(c0, bx, x0)),
+               _mm512_fmadd_pd(c0, by, _mm512_fmadd_pd(s0, bx, y0)),
+               _mm512_fnmadd_pd(s1, by, _mm512_fmadd_pd(c1, bx, x1)),
+               _mm512_fmadd_pd(c1, by, _mm512_fmadd_pd(s1, bx, y1)));
+      // 32-bit words at 2-byte steps (uint16 has no gather), the high half dropped. The masked
+      // form (all lanes kept): GCC 12 warns about the plain one's undefined source.
+      const __m512i words =
+          _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), 0xFFFF, index, f.field, 2);
       sum = _mm512_add_epi32(sum, _mm512_and_si512(words, low16));
     }
     _mm512_storeu_si512(acc + i, sum);

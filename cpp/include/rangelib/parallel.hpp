@@ -20,4 +20,10 @@ void check_threads(int threads);
 void parallel_for(std::size_t n, int threads,
                   const std::function<void(std::size_t, std::size_t)>& body);
 
+/// parallel_for over [0, n) in chunks of whole blocks of `block` indices (block > 0): every
+/// chunk but the one that ends at n is a multiple of `block` long, and a call of at most one
+/// block stays on the calling thread.
+void parallel_for_blocks(std::size_t n, std::size_t block, int threads,
+                         const std::function<void(std::size_t, std::size_t)>& body);
+
 }  // namespace rangelib
