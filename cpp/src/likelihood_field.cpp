@@ -270,11 +270,12 @@ class LikelihoodField::PoseFrame {
   /// (empty) unless they spread over more than kSpreadCells cells, then by tiles of kTileCells
   /// (tile_order), so that a block's endpoints find many cells of the blocks before in the cache.
   std::vector<std::uint32_t> order(const double* poses, std::size_t n, int wb, int hb) const {
-    return tile_order(n, wb, hb, kTileCells, kSpreadCells, [&](std::size_t i, double& gx, double& gy) {
+    const auto cell = [&](std::size_t i, double& gx, double& gy) {
       const double* p = poses + 3 * i;
       gx = (t_.x() + (ax_.x() * p[0] + ay_.x() * p[1])) + bias_x_;
       gy = (t_.y() + (ax_.y() * p[0] + ay_.y() * p[1])) + bias_y_;
-    });
+    };
+    return tile_order(n, wb, hb, kTileCells, kSpreadCells, cell);
   }
 
   /// Fills `block` with poses [b0, b0 + count) (count > 0) of `order` (null: the given order),

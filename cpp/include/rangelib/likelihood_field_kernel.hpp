@@ -34,8 +34,9 @@ struct LaserBlock {
 };
 
 /// The ring column (or row) of biased coordinate g: floor(g) in [0, last], the ring for
-/// anything outside (NaN too). As the vector path's truncate-and-clamp: both land every point
-/// off the grid on the ring, whose cells all hold the cap, so both read the same value. The
+/// anything outside (NaN too). As the vector paths' truncate-and-clamp (which put a negative
+/// one on the far ring): all land every point off the grid on the ring, whose cells all hold
+/// the cap, so all read the same value. The
 /// grid's far edges are off it, as in AMCL (a point there has floor == W).
 inline int ring_cell(double g, int last) { return g >= 0.0 ? (g < last ? int(g) : last) : 0; }
 

@@ -1,6 +1,6 @@
 // The likelihood field model's inner loop in vector lanes (builds with AVX2 and FMA): eight
-// poses at a time with AVX2 (two vectors of four doubles), sixteen with AVX-512 (two of eight).
-// The same coordinates as weigh_block_scalar and integer sums, so the same results.
+// poses at a time with AVX2 (two vectors of four doubles), sixteen with AVX-512 F and DQ (two
+// of eight). The same coordinates as weigh_block_scalar and integer sums, so the same results.
 #pragma once
 
 #include "rangelib/likelihood_field_kernel.hpp"

@@ -23,7 +23,7 @@ std::vector<std::uint32_t> tile_order(std::size_t n, double w, double h, double 
                                       double min_cells, Cell&& cell) {
   std::vector<std::uint32_t> order;
   if (n < 2 || n > std::numeric_limits<std::uint32_t>::max()) return order;
-  // The bounding box of up to 256 points spread over the indices (NaN compares false: skipped).
+  // The bounding box of every (n / 256)-th point, at most 511 (a NaN compares false).
   double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
   const std::size_t stride = std::max<std::size_t>(1, n / 256);
   for (std::size_t i = 0; i < n; i += stride) {
