@@ -29,6 +29,7 @@ from localizer.core.params import Params
 from localizer.errors import LocalizerError
 from localizer.io.image_map import ImageMap
 from localizer.io.records import LaserLayout
+from localizer.io.yaml_file import read_yaml
 from localizer.convergence import Convergence
 
 #: The sections besides the filter's.
@@ -190,8 +191,11 @@ def config_text(config: RunConfig | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def load_config(path: str | Path | None, profile: str | None = None) -> RunConfig:
+def load_config(path: str | Path | None, profile: str | None = None, flags: dict[str, Any] | None = None) -> RunConfig:
     """Read a configuration file written like :func:`config_text` (YAML mapping).
+
+    A command's configuration in the order every command takes it: the defaults (or the
+    profile), then the file, then the command line's ``flags``.
 
     Parameters
     ----------
@@ -199,28 +203,25 @@ def load_config(path: str | Path | None, profile: str | None = None) -> RunConfi
         The file; None: the defaults (or ``profile``'s values).
     profile : str, optional
         Start from this profile instead of the file's ``profile:`` (``--profile`` over ``--config``).
+    flags : dict, optional
+        Filter values over the file's (keys as :meth:`FilterConfig.updated` takes); a value of
+        None is a flag not given.
 
     Raises
     ------
     LocalizerError
         For a missing file, invalid YAML (with its line), a non-mapping, unknown keys, bad values.
     """
+    given = {key: value for key, value in (flags or {}).items() if value is not None}
+    return _read_config(path, profile).with_filter(**given)
+
+
+def _read_config(path: str | Path | None, profile: str | None) -> RunConfig:
+    """The file's configuration (or the defaults, or the profile's) over the profile, if given."""
     if path is None:
         return RunConfig.from_dict({} if profile is None else {"profile": profile})
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise LocalizerError(f"{path}: no such configuration file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise LocalizerError(f"{path}: cannot read configuration: {error}") from None
-    try:
-        values = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
-        problem = getattr(error, "problem", None) or str(error)
-        raise LocalizerError(f"{where}: not valid YAML: {problem}") from None
+    values = read_yaml(path, "configuration")
     if values is None:
         values = {}
     if not isinstance(values, dict):
