@@ -23,10 +23,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kPi = 3.14159265358979323846;
-// Poses over more cells than this are weighed tile by tile (PoseFrame::order): their levels are
-// then over half a MiB, a small core's L2, and missed in a random order; sorting a tighter cloud
-// would only cost. A tile's levels are 32 rows of one 64-byte cache line.
-constexpr double kSpreadCells = 512.0 * 512.0, kTileCells = 32.0;
 
 /// The build's inner loop: the widest vector path it has (grids up to 32765 cells a side: the
 /// vector paths form cell indices from 16-bit rows and columns), else the scalar one.
@@ -278,21 +274,18 @@ class LikelihoodField::PoseFrame {
     ay_ = g.world_to_grid({0.0, 1.0}) - t_;
   }
 
-  /// The order in which to weigh the poses over a field of wb x hb values: the given one
-  /// (empty) unless they spread over more than kSpreadCells cells, then by tiles of kTileCells
-  /// (tile_order), so that a block's endpoints find many cells of the blocks before in the cache.
+  /// The order to weigh poses in: as given (empty) unless they span over 512 x 512 cells (over
+  /// half a MiB of levels, a small L2, missed in a random order), then by 32-cell tiles.
   std::vector<std::uint32_t> order(const double* poses, std::size_t n, int wb, int hb) const {
-    const auto cell = [&](std::size_t i, double& gx, double& gy) {
+    return tile_order(n, wb, hb, 32.0, 512.0 * 512.0, [&](std::size_t i, double& x, double& y) {
       const double* p = poses + 3 * i;
-      gx = (t_.x() + (ax_.x() * p[0] + ay_.x() * p[1])) + bias_x_;
-      gy = (t_.y() + (ax_.y() * p[0] + ay_.y() * p[1])) + bias_y_;
-    };
-    return tile_order(n, wb, hb, kTileCells, kSpreadCells, cell);
+      x = (t_.x() + (ax_.x() * p[0] + ay_.x() * p[1])) + bias_x_;
+      y = (t_.y() + (ax_.y() * p[0] + ay_.y() * p[1])) + bias_y_;
+    });
   }
 
-  /// Fills `block` with poses [b0, b0 + count) (count > 0) of `order` (null: the given order),
-  /// valid[i] = pose finite; lanes past count and non-finite poses get NaN positions, which
-  /// land on the ring.
+  /// Fills `block` with poses [b0, b0 + count) (count > 0) of `order` (null: as given), valid[i]
+  /// = pose finite; lanes past count and non-finite poses get NaN positions: on the ring.
   void fill(const double* poses, const std::uint32_t* order, std::size_t b0, std::size_t count,
             LaserBlock& block, bool* valid) const {
     alignas(64) double x[LaserBlock::kSize], y[LaserBlock::kSize], heading[LaserBlock::kSize];

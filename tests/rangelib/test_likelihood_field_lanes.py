@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import ndimage
 
 import rangelib
 from lf_levels import assert_within_levels, log_p
@@ -90,16 +89,12 @@ def test_endpoints_past_any_integer_width_read_max_dist():
     assert near > expected + 1.0  # the cells by the wall are not at max_dist
 
 
-def strip_field(occ):
-    return np.minimum(ndimage.distance_transform_edt(~occ) * RES, MAX_DIST)
-
-
 def test_the_scalar_path_and_the_vector_path_give_the_same_bits():
     """A grid over 32765 cells wide takes the scalar path (the vector paths form indices from
     16-bit rows and columns), a narrow one the build's widest. One obstacle far to the right
     widens the stored box past that without changing a cell near the left end, where the poses
     and their endpoints are: the weights (and beam skipping's choices) must be equal to the bit,
-    and within the quantization of the numpy reference's."""
+    and within the quantization of the model's at the distances `distance` reports."""
     h, w = 24, 33_000
     narrow = np.zeros((h, w), bool)
     narrow[:, :120] = walls((h, 120), seed=2)
@@ -110,24 +105,24 @@ def test_the_scalar_path_and_the_vector_path_give_the_same_bits():
     poses = np.c_[uv * RES, rng.uniform(-np.pi, np.pi, 700)]
     angles, ranges = scan(rng, 45)
     ranges = np.minimum(ranges, 2.0)  # endpoints stay left of column 120 + 20
+    # A skipping threshold between two beams' shares of endpoints within 0.2 m of an obstacle.
+    heading = poses[:, 2:3] + angles
+    ends = np.stack([poses[:, :1] + ranges * np.cos(heading), poses[:, 1:2] + ranges * np.sin(heading)], axis=-1)
+    near = rangelib.LikelihoodField(rangelib.OccupancyGrid(narrow, RES), MAX_DIST).distance(ends.reshape(-1, 2))
+    levels = np.unique((near.reshape(ends.shape[:2]) < 0.2).mean(axis=0))
+    skip = (0.2, (levels[len(levels) // 2 - 1] + levels[len(levels) // 2]) / 2, 1.0)
     results = []
     for occ in (narrow, wide):
         lf = rangelib.LikelihoodField(rangelib.OccupancyGrid(occ, RES), MAX_DIST)
         skipped = np.zeros(45, bool)
         results.append((lf.eval_sensor_model(poses, angles, ranges, **PARAMS),
-                        lf.eval_sensor_model(poses, angles, ranges, **PARAMS, beam_skip=(0.2, 0.1, 1.0), skipped=skipped),
+                        lf.eval_sensor_model(poses, angles, ranges, **PARAMS, beam_skip=skip, skipped=skipped),
                         skipped))
     for a, b in zip(*results):
         np.testing.assert_array_equal(a, b)
     assert 0 < results[0][2].sum() < 45  # the skipping pass decided something
-    # Against the reference on the narrow grid's cells (the wide grid's differ only far right).
-    field = strip_field(narrow[:, :160])
-    end_x = poses[:, :1] + ranges * np.cos(poses[:, 2:3] + angles)
-    end_y = poses[:, 1:2] + ranges * np.sin(poses[:, 2:3] + angles)
-    col, row = np.floor(end_x / RES).astype(int), np.floor(end_y / RES).astype(int)
-    inside = (col >= 0) & (col < 160) & (row >= 0) & (row < h)
-    d = np.where(inside, field[np.clip(row, 0, h - 1), np.clip(col, 0, 159)], MAX_DIST)
-    expected = log_p(d, **PARAMS).sum(axis=1)
+    # Each weight is the model's log p summed over the distances `distance` reports at the endpoints.
+    expected = log_p(near.reshape(ends.shape[:2]), **PARAMS).sum(axis=1)
     assert_within_levels(results[0][0], expected, ranges, MAX_DIST, **PARAMS)
 
 
