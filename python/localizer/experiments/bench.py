@@ -75,10 +75,22 @@ def bench_step(
         pf.update(scan, SCAN_ANGLES, laser_pose=LASER_POSE)
 
     observed, angles = config.scan.select(scan, SCAN_ANGLES, 0.0, max_range)
-    step_s = median_time(step, repeats, clock, reset)
+
+    def kernel() -> None:  # into the core's scratch, as the step's
+        pf.sensor_model.log_weights(pf.particles, observed, angles, LASER_POSE, out=pf.core.log_likelihoods())
+
+    # The step and its kernel alone in turns, so that both see the same machine (its load, what
+    # a process run between rows left in the caches); after one warm-up pair, medians.
+    step_times, kernel_times = [], []
+    for i in range(repeats + 1):
+        for fn, times in ((kernel, kernel_times), (step, step_times)):
+            reset()
+            start_time = clock()
+            fn()
+            if i:
+                times.append(clock() - start_time)
+    step_s, kernel_s = float(np.median(step_times)), float(np.median(kernel_times))
     reset()
-    out = pf.core.log_likelihoods()
-    kernel_s = median_time(lambda: pf.sensor_model.log_weights(pf.particles, observed, angles, LASER_POSE, out=out), repeats, clock)
     estimate_s = median_time(pf.estimate, repeats, clock)
     return {"step": step_s, "kernel": kernel_s, "estimate": estimate_s}
 
