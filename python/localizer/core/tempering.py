@@ -32,9 +32,11 @@ of a fixed particle count (``initial_particles_factor`` 1) is never spread by th
 ``CESS(beta)`` does not increase with ``beta`` (its log is ``2 K(beta) - K(2 beta)`` for the convex
 cumulant ``K(beta) = log sum_i w_i L_i^beta``), and with ``D`` the spread of the finite
 log-likelihoods, ``CESS >= N e^(-beta D)``: ``beta = -log(ess_fraction) / D`` always qualifies, so the
-search brackets ``log beta`` between that and 0 (Brent's method, to a relative ``tolerance``), then
-steps to the qualifying side. Particles of zero likelihood (``-inf`` or NaN, which the weighing counts
-as zero) keep it at any ``beta``; the target is then ``ess_fraction`` of what the others can keep
+search brackets ``log beta`` between that and 0 and bisects it to a relative ``tolerance``, keeping
+the qualifying side (a dozen evaluations of ``N`` exponentials; by hand, since importing
+``scipy.optimize`` for a root finder took longer, 0.37 s, than all the searches of a log).
+Particles of zero likelihood (``-inf`` or NaN, which the weighing counts as zero) keep it at any
+``beta``; the target is then ``ess_fraction`` of what the others can keep
 (``CESS -> N m`` as ``beta -> 0``, ``m`` their share of the weight).
 """
 
@@ -44,8 +46,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
-from scipy.special import logsumexp
 
 from localizer.core.params import Params, failed, param
 
@@ -94,8 +94,9 @@ class TemperingParams(Params):
         bound = math.log(self.ess_fraction) + math.log(float(w.sum()))
 
         def excess(log_beta: float) -> float:
-            beta = math.exp(log_beta)
-            return float(2.0 * logsumexp(beta * shifted, b=w) - logsumexp(2.0 * beta * shifted, b=w)) - bound
+            # shifted <= 0 with a 0 of positive weight: the sums lie in (0, w.sum()], no logsumexp needed.
+            e = np.exp(math.exp(log_beta) * shifted)
+            return 2.0 * math.log(float(w @ e)) - math.log(float(w @ (e * e))) - bound
 
         if spread == 0.0 or excess(0.0) >= 0.0:
             return 1.0
@@ -104,11 +105,11 @@ class TemperingParams(Params):
             return 1.0
         if excess(low) <= 0.0:  # the bound itself, to rounding
             return math.exp(low)
-        step = math.log1p(self.tolerance)
-        root = brentq(excess, low, 0.0, xtol=step)
-        if excess(root) < 0.0:  # the root lies within one step below
-            root = max(low, root - step)
-        return math.exp(root)
+        good, bad = low, 0.0  # excess(good) > 0 >= excess(bad)
+        while bad - good > math.log1p(self.tolerance):
+            middle = 0.5 * (good + bad)
+            good, bad = (middle, bad) if excess(middle) > 0.0 else (good, middle)
+        return math.exp(good)
 
     def temper(self, log_likelihoods: np.ndarray, weights: np.ndarray, spread: bool = True) -> float:
         """Scale ``log_likelihoods`` (N,) by :meth:`exponent` in place; returns the exponent.
