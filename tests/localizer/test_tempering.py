@@ -8,12 +8,13 @@ import rangelib
 from drives import drive_records, room_map
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.special import logsumexp
 
 from localizer.core.config import FilterConfig
 from localizer.core.filter import ParticleFilter
 from localizer.core.grid_map import Map
 from localizer.core.se2 import compose, laser_poses
-from localizer.core.tempering import TemperingParams
+from localizer.core.tempering import TemperingParams, weighted_log_mean
 from localizer.errors import LocalizerError
 from localizer.io.cmu_log import CMU_LASER
 from localizer.replay import replay
@@ -130,6 +131,26 @@ def test_while_spread_a_cloud_of_the_tracking_count_is_not_tempered_unless_asked
     assert tracking.n == 1000 and tracking.beta == 1.0
     every = scanned_filter({**fixed, "tempering.while_spread": False})
     assert 0.0 < every.beta < 1.0 and every.ess >= 0.5 * every.n * (1 - 1e-6)
+
+
+def test_augmented_mcl_averages_the_full_likelihood_of_a_tempered_update() -> None:
+    """A tempered mean reads lower than the full one (Jensen): the recovery rule would inject on."""
+    rules = {"recovery.alpha_slow": 0.001, "recovery.alpha_fast": 0.1, "resampling.threshold": 0.0}
+    off = scanned_filter({**rules, "tempering.enabled": False})
+    on = scanned_filter({**rules, "tempering.enabled": True})
+    assert off.beta == 1.0 and 0.0 < on.beta < 1.0
+    assert on.recovery.w_slow == pytest.approx(off.recovery.w_slow, rel=1e-9)
+    assert on.recovery.w_fast == pytest.approx(off.recovery.w_fast, rel=1e-9)
+
+
+def test_the_weighted_log_mean_counts_non_finite_as_zero_likelihood() -> None:
+    rng = np.random.default_rng(5)
+    x, w = rng.normal(-400.0, 30.0, 500), rng.random(500)
+    w /= w.sum()
+    x[:7], x[7] = -np.inf, np.nan
+    usable = np.isfinite(x)
+    assert weighted_log_mean(x, w) == pytest.approx(float(logsumexp(x[usable], b=w[usable])), rel=1e-12)
+    assert weighted_log_mean(np.full(3, -np.inf), np.full(3, 1 / 3)) is None
 
 
 RES = 0.05

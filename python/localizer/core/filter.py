@@ -34,6 +34,7 @@ from localizer.core.motion import predict
 from localizer.core.recovery import RecoveryRule
 from localizer.core.resampling import kld_count, resampler, should_resample
 from localizer.core.sensors import SENSOR_MODELS
+from localizer.core.tempering import weighted_log_mean
 from localizer.errors import LocalizerError
 
 
@@ -261,9 +262,12 @@ class ParticleFilter:
         # Tempering: L^beta when the full likelihood would collapse a spread cloud (core/tempering.py).
         self.beta = self.config.tempering.temper(out, self.core.weights, spread=self.n > self.config.particles)
         if self.recovery.enabled:  # a rule that injects reads the averages before the resampling
+            # Its averages are of the full likelihood: a tempered one reads lower (Jensen), which
+            # would keep it injecting, the cloud spread and the updates tempered.
+            full_mean = None if self.beta == 1.0 else weighted_log_mean(out / self.beta, self.core.weights)
             log_mean = self.core.weigh(threads=self.threads)
             if log_mean is not None:
-                self.recovery.observe(log_mean, readings, squash * self.beta)
+                self.recovery.observe(log_mean if full_mean is None else full_mean, readings, squash)
             if should_resample(self.core.ess, self.core.size, self._threshold):
                 self.resample()
         else:  # the weighing, the decision, KLD-sampling's count and the resampling: one core call

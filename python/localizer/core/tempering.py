@@ -122,3 +122,15 @@ class TemperingParams(Params):
         if beta < 1.0:
             log_likelihoods *= beta
         return beta
+
+
+def weighted_log_mean(log_likelihoods: np.ndarray, weights: np.ndarray) -> float | None:
+    """``log sum_i w_i L_i``: the log of the weighted mean likelihood (N,) of normalised weights
+    (N,); ``-inf`` or NaN log-likelihoods count as zero likelihood. None when every weighted
+    likelihood is zero (as ``FilterCore.weigh`` says)."""
+    usable = np.isfinite(log_likelihoods) & (weights > 0)
+    if not usable.any():
+        return None
+    x, w = log_likelihoods[usable], weights[usable]
+    top = float(x.max())
+    return top + math.log(float(w @ np.exp(x - top)))
