@@ -54,6 +54,7 @@ LFP = "python/localizer/core/sensors/likelihood_field_prob.py"
 MOTION = "python/localizer/core/motion.py"
 RESAMPLING = "python/localizer/core/resampling.py"
 CORE = "cpp/src/filter_core.cpp"
+EDT = "cpp/src/edt.cpp"
 CORE_RESAMPLE = "cpp/src/filter_resample.cpp"
 SAMPLERS = "cpp/src/resampling.cpp"
 CLUSTERS = "cpp/src/clusters.cpp"
@@ -97,7 +98,8 @@ MUTANTS: list[Mutant] = [
     Mutant("scan-cap-override-ignored", SCAN, "cap = self.max_range or float(laser_range_max)", "cap = float(laser_range_max)",
            SENSOR_TESTS),
     # The likelihood field models.
-    Mutant("lf-border-occupied", LF, "border_value=1)", "border_value=0)", LF_TESTS),
+    Mutant("lf-outside-not-free", EDT, "f_free[C] = on_edge || free_any", "f_free[C] = free_any",
+           ("tests/rangelib/test_likelihood_field_surface.py", *LF_TESTS)),
     Mutant("lf-unknown-ignored", LF, "unknown=map.unknown if params.unknown_is_far else None", "unknown=None", LF_TESTS),
     Mutant("lf-z-swapped", LF, "z_hit=p.z_hit,\n            z_rand=p.z_rand,", "z_hit=p.z_rand,\n            z_rand=p.z_hit,", LF_TESTS),
     Mutant("lfp-weighed-counts-skipped", LFP, "int(used.sum() - self.skipped.sum())", "int(used.sum())", LF_TESTS),
@@ -116,15 +118,16 @@ MUTANTS: list[Mutant] = [
     Mutant("odometry-centimetres-swapped", MOTION, "alpha2 * 1e4, alpha3, alpha4 * 1e-4", "alpha2 * 1e-4, alpha3, alpha4 * 1e4",
            MOTION_TESTS),
     # Resampling: ESS, the samplers, KLD-sampling's count, the kept modes.
-    Mutant("ess-not-squared", CORE, "        squares += out[i] * out[i];", "        squares += out[i];", CORE_RESAMPLING_TESTS),
+    Mutant("ess-not-squared", CORE, "lane_sum(first, last, [&](std::size_t i) { return out[i] * out[i]; });",
+           "lane_sum(first, last, [&](std::size_t i) { return out[i]; });", CORE_RESAMPLING_TESTS),
     Mutant("ess-set-weights-not-squared", CORE, "    out[i] = w[i] / total;\n    squares += out[i] * out[i];",
            "    out[i] = w[i] / total;\n    squares += out[i];", CORE_RESAMPLING_TESTS),
     Mutant("counts-rounding-lost", SAMPLERS, "  counts[below.size() - 1] += std::uint32_t(n - previous);\n", "",
            CORE_RESAMPLING_TESTS),
-    Mutant("counts-position-off-by-one", SAMPLERS, "position = [&](std::uint64_t i) { return (u + double(i)) / double(n); };",
-           "position = [&](std::uint64_t i) { return (u + double(i) + 1) / double(n); };", CORE_RESAMPLING_TESTS),
-    Mutant("systematic-spacing", SAMPLERS, "walk(c, n, [&](std::size_t i) { return (u + double(i)) / double(n); }, out);",
-           "walk(c, n, [&](std::size_t i) { return (u + double(i)) / double(n + 1); }, out);", CORE_RESAMPLING_TESTS),
+    Mutant("counts-next-position-off-by-one", SAMPLERS, "at = (u + b) / count;", "at = (u + b + 1.0) / count;",
+           CORE_RESAMPLING_TESTS),
+    Mutant("systematic-spacing", SAMPLERS, "  const double count = double(n);\n", "  const double count = double(n + 1);\n",
+           CORE_RESAMPLING_TESTS),
     Mutant("stratified-strata", SAMPLERS, "(sampler_uniform(seed, stream, i) + double(i)) / double(n); }",
            "(sampler_uniform(seed, stream, i) + double(i)) / double(n + 1); }", CORE_RESAMPLING_TESTS),
     Mutant("residual-biased-rest", SAMPLERS, "scratch.residual[j] = std::max(0.0, share - copies);", "scratch.residual[j] = w[j];",
