@@ -2,14 +2,17 @@
 
 The whole table (both maps, 3 seeds, both modes) is `python -m localizer.experiments.sim_table`;
 this is its lean slice for CI: on Wean one drive per noise level, tracking, plus one global run;
-on the basement the drive whose estimate slipped along a corridor longer than a 20 m range cap.
+on the basement the drive whose estimate slipped along a corridor longer than a 20 m range cap,
+and the global starts of the likelihood field whose first full-likelihood scan collapsed the cloud
+off the truth.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from localizer.experiments.sim_table import MAPS, run_case
+from localizer.experiments.sim_table import MAPS, run_case, simulate_and_localize
 from localizer.core.grid_map import Map
 from localizer.io.maps import load_map
 
@@ -46,3 +49,29 @@ def test_error_after_convergence_meets_the_target(maps, tmp_path, map_name, nois
     assert row.converged
     assert row.position_rmse_m < position
     assert row.heading_rmse_deg < heading
+
+
+def rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+@pytest.mark.parametrize("noise", ["none", "some", "more"])
+def test_likelihood_field_global_start_settles_without_a_transient(maps, tmp_path, noise):
+    # From 200,000 uniform particles, a first scan weighed by the full likelihood put all the
+    # weight on the one initial particle that fitted best, 20-26 cm off along a corridor (the
+    # particles within a degree of the true heading lie ~30 cm apart), and 5000 copies of it
+    # drifted back only as fast as the motion noise spread them: 15-20 cm RMS over the first 5 s
+    # after convergence, 5.1-6.2 cm over the drive. Tempering the spread cloud's updates keeps
+    # it spread until the scans agree. Issue 14's target: under 5 cm and 1 degree in every run.
+    if "basement" not in maps:
+        maps["basement"] = load_map(DATA / MAPS["basement"])
+    evaluation, _, _ = simulate_and_localize(
+        maps["basement"], noise, 1, "global", filter_overrides={"sensor_model": "likelihood_field"}, workdir=tmp_path
+    )
+    first = evaluation.converged_index
+    assert first is not None
+    position, heading = evaluation.position_error[first:], evaluation.heading_error[first:]
+    assert rms(position) < 0.05
+    assert np.degrees(rms(heading)) < 1.0
+    since = evaluation.times[first:] - evaluation.times[first]
+    assert rms(position[since < 5.0]) < 0.10
