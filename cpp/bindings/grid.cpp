@@ -1,7 +1,8 @@
-// Binds OccupancyGrid and hardware_threads.
+// Binds OccupancyGrid (with its distance transform) and hardware_threads.
 #include "arrays.hpp"
 #include "bindings.hpp"
 
+#include "rangelib/edt.hpp"
 #include "rangelib/parallel.hpp"
 
 #include <algorithm>
@@ -74,6 +75,19 @@ origin : (float, float, float)
         std::copy(g.cells().begin(), g.cells().end(), out.mutable_data());
         return out;
       }, "Copy of the occupancy, shape (H, W), bool.")
+      .def("distance_transform", [](const OccupancyGrid& g) {
+        const std::vector<float> d = distance_transform(g);
+        py::array_t<float> out({g.height(), g.width()});
+        std::copy(d.begin(), d.end(), out.mutable_data());
+        return out;
+      }, R"(Exact Euclidean distance transform: from each cell's centre to the nearest occupied
+cell's centre, in cells (multiply by ``resolution`` for metres).
+
+Returns
+-------
+ndarray, shape (H, W), float32
+    Distances in cells; 0 in occupied cells, +inf everywhere when no cell is occupied (the
+    world outside the grid counts as free).)")
       .def("world_to_cell",
            [](const OccupancyGrid& g, const py::object& xy) {
              return map_points(xy, "points", [&](const Eigen::Vector2d& p) { return g.world_to_grid(p); });

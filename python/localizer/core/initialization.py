@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
+import rangelib
 
 from localizer.core.grid_map import Map
 from localizer.core.params import Params, nonnegative, param
@@ -45,7 +45,7 @@ class SpawnRegion:
     def __init__(self, map: Map, clearance: float) -> None:
         self.map = map
         free = map.free
-        distance = distance_transform_edt(free) * map.resolution  # to the nearest non-free cell
+        distance = rangelib.OccupancyGrid(~free).distance_transform() * map.resolution  # to the nearest non-free cell
         roomy = free & (distance >= clearance)
         self.cells = np.flatnonzero(roomy if roomy.any() else free)
         if len(self.cells) == 0:
