@@ -84,11 +84,10 @@ class TemperingParams(Params):
             times the weight of the particles of positive likelihood (for uniform weights: at least
             ``ess_fraction`` times their count).
         """
-        finite = np.isfinite(log_likelihoods) & (weights > 0)
-        if not finite.any():
+        usable = _usable(log_likelihoods, weights)
+        if usable is None:
             return 1.0
-        shifted = log_likelihoods[finite] - log_likelihoods[finite].max()
-        w = weights[finite]
+        shifted, w, _ = usable
         spread = -float(shifted.min())
         # log(CESS / (mass N)) - log(tau): positive at beta -> 0, where CESS -> mass N.
         bound = math.log(self.ess_fraction) + math.log(float(w.sum()))
@@ -124,13 +123,23 @@ class TemperingParams(Params):
         return beta
 
 
+def _usable(log_likelihoods: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The particles of positive weight and likelihood: their log-likelihoods less the largest
+    (all <= 0), their weights, and that largest; None when there is none."""
+    usable = np.isfinite(log_likelihoods) & (weights > 0)
+    if not usable.any():
+        return None
+    x = log_likelihoods[usable]
+    top = float(x.max())
+    return x - top, weights[usable], top
+
+
 def weighted_log_mean(log_likelihoods: np.ndarray, weights: np.ndarray) -> float | None:
     """``log sum_i w_i L_i``: the log of the weighted mean likelihood (N,) of normalised weights
     (N,); ``-inf`` or NaN log-likelihoods count as zero likelihood. None when every weighted
     likelihood is zero (as ``FilterCore.weigh`` says)."""
-    usable = np.isfinite(log_likelihoods) & (weights > 0)
-    if not usable.any():
+    usable = _usable(log_likelihoods, weights)
+    if usable is None:
         return None
-    x, w = log_likelihoods[usable], weights[usable]
-    top = float(x.max())
-    return top + math.log(float(w @ np.exp(x - top)))
+    shifted, w, top = usable
+    return top + math.log(float(w @ np.exp(shifted)))
