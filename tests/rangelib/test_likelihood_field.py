@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import rangelib
 
+from grids import walled_blocks
 from lf_levels import assert_within_levels, half_level, log_p, surface_distance
 from shared_data import DATA
 
@@ -18,12 +19,7 @@ PARAMS = dict(sigma_hit=0.2, z_hit=0.9, z_rand=0.1, range_max=8.0)
 
 def synthetic(seed: int = 0, shape=(40, 50)):
     """A small grid with a border wall, random blocks and a rotated, offset origin."""
-    rng = np.random.default_rng(seed)
-    occ = np.zeros(shape, bool)
-    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
-    for _ in range(12):
-        r, c = rng.integers(0, shape[0]), rng.integers(0, shape[1])
-        occ[r : r + rng.integers(1, 5), c : c + rng.integers(1, 5)] = True
+    occ = walled_blocks(shape, seed, blocks=12, largest=5)
     occ[5:15, 5:15] = False  # an open area, so distances reach the cap
     unknown = np.zeros(shape, bool)
     unknown[20:30, 30:45] = True

@@ -9,21 +9,11 @@ import numpy as np
 import pytest
 
 import rangelib
+from grids import walled_blocks
 from lf_levels import assert_within_levels, log_p
 
 PARAMS = dict(sigma_hit=0.2, z_hit=0.9, z_rand=0.1, range_max=5.0)
 RES, MAX_DIST = 0.1, 0.5
-
-
-def walls(shape, seed):
-    """A walled room with random blocks."""
-    rng = np.random.default_rng(seed)
-    occ = np.zeros(shape, bool)
-    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
-    for _ in range(15):
-        r, c = rng.integers(0, shape[0]), rng.integers(0, shape[1])
-        occ[r : r + rng.integers(1, 6), c : c + rng.integers(1, 6)] = True
-    return occ
 
 
 def scan(rng, k):
@@ -32,7 +22,7 @@ def scan(rng, k):
 
 @pytest.fixture(scope="module")
 def room():
-    occ = walls((70, 90), seed=1)
+    occ = walled_blocks((70, 90), 1, blocks=15, largest=6)
     return occ, rangelib.OccupancyGrid(occ, RES, (-2.0, 1.0, 0.2))
 
 
@@ -97,7 +87,7 @@ def test_the_scalar_path_and_the_vector_path_give_the_same_bits():
     and within the quantization of the model's at the distances `distance` reports."""
     h, w = 24, 33_000
     narrow = np.zeros((h, w), bool)
-    narrow[:, :120] = walls((h, 120), seed=2)
+    narrow[:, :120] = walled_blocks((h, 120), 2, blocks=15, largest=6)
     wide = narrow.copy()
     wide[h // 2, w - 5] = True
     rng = np.random.default_rng(7)
@@ -131,7 +121,7 @@ def test_a_spread_cloud_weighed_tile_by_tile_gives_each_pose_its_own_weight():
     not in the given order: each pose must still get its own weight (as alone, on any thread
     count, poses far off the map and not finite included), and beam skipping's counts must be
     those of the poses, whatever the order they were counted in."""
-    occ = walls((640, 720), seed=3)
+    occ = walled_blocks((640, 720), 3, blocks=15, largest=6)
     res, max_dist = 0.05, 0.5
     grid = rangelib.OccupancyGrid(occ, res, (3.0, -1.0, 0.1))
     lf = rangelib.LikelihoodField(grid, max_dist)
