@@ -66,11 +66,11 @@ SIM_FILTER: dict[str, Any] = {
     "recovery.alpha_fast": 0.1,
     "resampling.keep_modes": 0,
 }
-#: ... and per mode. After a global initialization the cloud collapses onto the descendants of
-#: the few initial particles nearest the truth, and its offset from the truth (10-20 cm along a
-#: corridor) fades only as fast as the motion noise diffuses it (5-7 s at 5 cm gates): the
-#: denser the initial cloud, the smaller that offset. KLD-sampling shrinks it to 5000 at the
-#: first resampling, so the density costs one update.
+#: ... and per mode. After a global initialization the cloud commits to the descendants of the
+#: initial particles nearest the truth, and its offset from the truth (about 10 cm with tempering
+#: on the basement's corridors, 15-26 cm without) fades only as fast as the motion noise diffuses
+#: it (about 2 s at 5 cm gates): the denser the initial cloud, the smaller that offset.
+#: KLD-sampling shrinks it to 5000 within the first resamplings, so the density costs little.
 MODE_FILTER: dict[str, dict[str, Any]] = {"tracking": {}, "global": {"initial_particles_factor": 40.0}}
 
 
