@@ -44,11 +44,19 @@ def wean():
 
 
 @lru_cache(maxsize=None)
+def caster():
+    """The profile's ray caster on the Wean map, built once for every replay."""
+    config = load_config(None, "cmu-wean")
+    cap = config.filter.scan.range_cap(config.laser.max_range)
+    return config.filter.ray_casting.make_caster(wean().grid, cap)
+
+
+@lru_cache(maxsize=None)
 def replay(log: str, seed: int) -> ReplayResult:
     """One replay of the profile per (log, seed), shared by the tests below."""
     config = load_config(None, "cmu-wean").with_filter(seed=seed)
     with read_cmu_log(DATA / log, laser=config.laser) as records:
-        return replay_records(wean(), records, config.filter, convergence=config.convergence)
+        return replay_records(wean(), records, config.filter, convergence=config.convergence, caster=caster())
 
 
 @lru_cache(maxsize=None)

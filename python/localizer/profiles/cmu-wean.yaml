@@ -6,6 +6,14 @@
 # (10 cm cells) and the laser (a few cm) allows: the beam model needs a hit Gaussian 1 m wide on
 # 0.2 m table cells, and a strong squash, to stay on the map's walls. These are the values the Wean
 # logs were localized with before the defaults followed the map and the laser.
+#
+# The global start's 200,000 particles are weighed for several scans while tempering keeps the
+# cloud spread, and on a spread cloud the giant lookup table casts about 5x faster than CDDT. The
+# map is small (800 x 800 cells: 132 MiB at 108 bins, built once in a few seconds, then read from
+# the caster cache), and at a 1 m hit width its coarser headings cost nothing measurable (both
+# logs, 10 seeds each, end at the robot's place with either method: BENCHMARKS.md).
+ray_casting:
+  method: glt
 beam:
   metres_per_cell: 0.2
   table_width: 410        # 409 x 0.2 m = 81.8 m, the laser's range
