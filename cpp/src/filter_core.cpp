@@ -179,6 +179,9 @@ void FilterCore::move(const Pose2& delta, const Noise& noise, int threads) {
   } else if constexpr (std::is_same_v<Noise, OdometryNoise>) {
     split = split_odometry(delta, noise);
   }
+  // The Gaussian model's increment turns by the heading; the odometry model's particle moves
+  // trans_hat along heading + rot1_hat (table 5.6): one sine and cosine, of that, once drawn.
+  constexpr bool odometry = std::is_same_v<Noise, OdometryNoise>;
   parallel_for(n_, threads_for(n_, threads), [&](std::size_t begin, std::size_t end) {
     double t[3 * kBatch], c[3 * kBatch], s[3 * kBatch], radius[2 * kBatch], d[3 * kBatch];
     for (std::size_t b = begin; b < end; b += kBatch) {
@@ -189,37 +192,40 @@ void FilterCore::move(const Pose2& delta, const Noise& noise, int threads) {
         sincos_many(t, m, c, s);
       } else {
         box_muller_batch(seed_, stream, b, m, radius, t + m);
-        sincos_many(t, 3 * m, c, s);
+        const std::size_t first = odometry ? m : 0;  // the heading's sine and cosine, or not
+        sincos_many(t + first, 3 * m - first, c + first, s + first);
         for (std::size_t i = 0; i < m; ++i) {
           const double z0 = radius[2 * i] * c[m + 2 * i], z1 = radius[2 * i] * s[m + 2 * i],
                        z2 = radius[2 * i + 1] * c[m + 2 * i + 1];
-          if constexpr (std::is_same_v<Noise, GaussianNoise>) {
+          if constexpr (odometry) {
+            d[3 * i] = split.rot1 + z0 * split.std[0];       // rot1_hat
+            d[3 * i + 1] = split.trans + z1 * split.std[1];  // trans_hat
+            d[3 * i + 2] = split.rot2 + z2 * split.std[2];   // rot2_hat
+          } else {
             d[3 * i] = delta.x + z0 * scale[0];
             d[3 * i + 1] = delta.y + z1 * scale[1];
             d[3 * i + 2] = delta.theta + z2 * scale[2];
-          } else {
-            d[3 * i] = split.rot1 + z0 * split.std[0];       // rot1_hat, for now
-            d[3 * i + 1] = split.trans + z1 * split.std[1];  // trans_hat
-            d[3 * i + 2] = split.rot2 + z2 * split.std[2];   // rot2_hat
-          }
-        }
-        if constexpr (std::is_same_v<Noise, OdometryNoise>) {
-          for (std::size_t i = 0; i < m; ++i) t[m + i] = d[3 * i];
-          sincos_many(t + m, m, c + m, s + m);
-          for (std::size_t i = 0; i < m; ++i) {
-            const double rot1 = d[3 * i], trans = d[3 * i + 1];
-            d[3 * i] = trans * c[m + i];
-            d[3 * i + 1] = trans * s[m + i];
-            d[3 * i + 2] = rot1 + d[3 * i + 2];
           }
         }
       }
-      for (std::size_t i = 0; i < m; ++i) {
-        const double* p = in + 3 * (b + i);
-        double* q = out + 3 * (b + i);
-        q[0] = p[0] + c[i] * d[3 * i] - s[i] * d[3 * i + 1];
-        q[1] = p[1] + s[i] * d[3 * i] + c[i] * d[3 * i + 1];
-        q[2] = wrap_angle(p[2] + d[3 * i + 2]);
+      if constexpr (odometry) {
+        for (std::size_t i = 0; i < m; ++i) t[i] += d[3 * i];
+        sincos_many(t, m, c, s);
+        for (std::size_t i = 0; i < m; ++i) {
+          const double* p = in + 3 * (b + i);
+          double* q = out + 3 * (b + i);
+          q[0] = p[0] + d[3 * i + 1] * c[i];
+          q[1] = p[1] + d[3 * i + 1] * s[i];
+          q[2] = wrap_angle(p[2] + (d[3 * i] + d[3 * i + 2]));
+        }
+      } else {
+        for (std::size_t i = 0; i < m; ++i) {
+          const double* p = in + 3 * (b + i);
+          double* q = out + 3 * (b + i);
+          q[0] = p[0] + c[i] * d[3 * i] - s[i] * d[3 * i + 1];
+          q[1] = p[1] + s[i] * d[3 * i] + c[i] * d[3 * i + 1];
+          q[2] = wrap_angle(p[2] + d[3 * i + 2]);
+        }
       }
     }
   });

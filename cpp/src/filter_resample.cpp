@@ -65,13 +65,11 @@ std::size_t FilterCore::kld_count(Sampler s, std::size_t draw, const ClusterCell
   draw_counts(s, weights_->data(), n_, draw, seed_, next_stream(), counts_.data(), scratch_, threads);
   label(cells, threads);
   const std::vector<std::uint32_t>& bucket_of = clusters_.bucket_of();
+  // Marks, then a count: a branch per particle on whether it was drawn mispredicted.
   drawn_.assign(clusters_.buckets(), 0);
+  for (std::size_t i = 0; i < n_; ++i) drawn_[bucket_of[i]] |= counts_[i];
   std::size_t bins = 0;
-  for (std::size_t i = 0; i < n_; ++i) {
-    if (!counts_[i] || drawn_[bucket_of[i]]) continue;
-    drawn_[bucket_of[i]] = 1;
-    ++bins;
-  }
+  for (const std::uint32_t d : drawn_) bins += d != 0;
   return kld_particles(bins, epsilon, z, low, high);
 }
 
@@ -82,13 +80,18 @@ void FilterCore::draw_indices(Sampler s, std::size_t count, std::uint32_t* out, 
 
 bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
                           const ClusterCells& cells, int threads) {
+  return resample(s, count, kept, cells, threads, false);
+}
+
+bool FilterCore::resample(Sampler s, std::size_t count, const KeptModes& kept,
+                          const ClusterCells& cells, int threads, bool cumulated) {
   check_threads(threads);
   if (n_ == 0) throw std::invalid_argument("the filter has no particles");
   if (count == 0) throw std::invalid_argument("resampling needs a count >= 1");
   if (count >= std::numeric_limits<std::uint32_t>::max()) throw std::invalid_argument("too many particles");
   const double* w = weights_->data();
   indices_.resize(count);
-  draw(s, w, n_, count, seed_, next_stream(), indices_.data(), scratch_, threads_for(count, threads));
+  draw(s, w, n_, count, seed_, next_stream(), indices_.data(), scratch_, threads_for(count, threads), cumulated);
   bool weighted = false;
   std::size_t clusters = 0;
   if (kept.modes > 0) {
@@ -171,11 +174,11 @@ void check_plan(const ResamplePlan& plan) {
 }
 
 bool FilterCore::resample(const ResamplePlan& plan, int threads) {
+  const bool counted = plan.high > plan.low;  // a count's draw leaves the weights cumulated
   const std::size_t count =
-      plan.high > plan.low
-          ? kld_count(plan.sampler, plan.high, plan.cells, plan.epsilon, plan.z, plan.low, plan.high, threads)
-          : n_;
-  return resample(plan.sampler, count, plan.kept, plan.cells, threads);
+      counted ? kld_count(plan.sampler, plan.high, plan.cells, plan.epsilon, plan.z, plan.low, plan.high, threads)
+              : n_;
+  return resample(plan.sampler, count, plan.kept, plan.cells, threads, counted);
 }
 
 UpdateResult FilterCore::update(const ResamplePlan& plan, int threads) {

@@ -112,9 +112,9 @@ double sampler_uniform(std::uint64_t seed, std::uint64_t stream, std::size_t i) 
 }
 
 void draw(Sampler s, const double* w, std::size_t m, std::size_t n, std::uint64_t seed,
-          std::uint64_t stream, std::uint32_t* out, DrawScratch& scratch, int threads) {
+          std::uint64_t stream, std::uint32_t* out, DrawScratch& scratch, int threads, bool cumulated) {
   check_threads(threads);
-  cumulate(w, m, scratch.cumulative);
+  if (!cumulated) cumulate(w, m, scratch.cumulative);
   const std::vector<double>& c = scratch.cumulative;
   if (n == 0) return;
   switch (s) {
@@ -150,8 +150,8 @@ void draw(Sampler s, const double* w, std::size_t m, std::size_t n, std::uint64_
         scratch.residual[j] = std::max(0.0, share - copies);
       }
       if (k == n) return;
-      cumulate(scratch.residual.data(), m, scratch.cumulative);
-      multinomial(scratch.cumulative, n - k, seed, stream, out + k, threads);
+      cumulate(scratch.residual.data(), m, scratch.residual);  // in place: w's stay in scratch.cumulative
+      multinomial(scratch.residual, n - k, seed, stream, out + k, threads);
       return;
     }
   }

@@ -93,6 +93,34 @@ def test_motion_noise_is_box_muller_of_the_philox_blocks():
     np.testing.assert_allclose(core.particles[:, 2], heading, rtol=1e-12, atol=1e-12)
 
 
+def test_odometry_noise_moves_along_the_drawn_heading():
+    """Table 5.6 on the same blocks: rot1_hat, trans_hat, rot2_hat = rot1, trans, rot2 plus the
+    normals times their stds, then x + trans_hat cos(theta + rot1_hat), y + trans_hat
+    sin(theta + rot1_hat), theta + rot1_hat + rot2_hat (wrapped), from poses of every heading."""
+    seed, n, (a1, a2, a3, a4) = 77, 300, (0.3, 0.2, 0.4, 0.1)
+    rng = np.random.default_rng(3)
+    start = np.column_stack([rng.uniform(-5, 5, n), rng.uniform(-5, 5, n), rng.uniform(-np.pi, np.pi, n)])
+    core = rangelib.FilterCore(seed)
+    core.set_particles(start)
+    stream = core.streams
+    dx, dy, dtheta = 0.3, 0.1, 0.2
+    core.predict_odometry((dx, dy, dtheta), alpha1=a1, alpha2=a2, alpha3=a3, alpha4=a4, threads=1)
+    u = (np.array([rangelib.philox4x32(seed, stream, i) for i in range(n)], dtype=float) + 0.5) * 2.0**-32
+    r0, r1 = np.sqrt(-2 * np.log(u[:, 0])), np.sqrt(-2 * np.log(u[:, 2]))
+    z0, z1, z2 = r0 * np.cos(2 * np.pi * u[:, 1]), r0 * np.sin(2 * np.pi * u[:, 1]), r1 * np.cos(2 * np.pi * u[:, 3])
+    rot1, trans = np.arctan2(dy, dx), np.hypot(dx, dy)
+    rot2 = dtheta - rot1
+    rot1_hat = rot1 + z0 * np.sqrt(a1 * rot1**2 + a2 * trans**2)
+    trans_hat = trans + z1 * np.sqrt(a3 * trans**2 + a4 * (rot1**2 + rot2**2))
+    rot2_hat = rot2 + z2 * np.sqrt(a1 * rot2**2 + a2 * trans**2)
+    heading = start[:, 2] + rot1_hat
+    got = core.particles
+    np.testing.assert_allclose(got[:, 0], start[:, 0] + trans_hat * np.cos(heading), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[:, 1], start[:, 1] + trans_hat * np.sin(heading), rtol=0, atol=1e-12)
+    turn = (got[:, 2] - (heading + rot2_hat) + np.pi) % (2 * np.pi) - np.pi
+    np.testing.assert_allclose(turn, 0.0, rtol=0, atol=1e-12)
+
+
 log_values = st.one_of(st.floats(-800.0, 0.0), st.floats(-5.0, 0.0), st.just(-np.inf), st.just(np.nan))
 
 

@@ -164,6 +164,9 @@ class FilterCore {
   void set_uniform_weights();
   /// Clusters of the particles as they are (cached until they change); returns how many.
   std::size_t label(const ClusterCells& cells, int threads);
+  /// resample(), `cumulated` as draw() takes it.
+  bool resample(Sampler s, std::size_t count, const KeptModes& kept, const ClusterCells& cells,
+                int threads, bool cumulated);
   template <class Noise>
   void move(const Pose2& delta, const Noise& noise, int threads);
 

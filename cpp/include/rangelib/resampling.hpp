@@ -34,8 +34,12 @@ struct DrawScratch {
 /// - stratified: positions (u_i + i) / n;
 /// - residual: floor(n w_j) copies of each, the rest multinomial on the remainders.
 /// A position p picks the first j whose cumulative weight exceeds p (the last past them all).
+/// Every draw and draw_counts leaves w's normalised cumulative weights in scratch.cumulative:
+/// `cumulated` says that they are there already (the last call drew from the same w), so that
+/// a second draw from the same weights does not add them up again.
 void draw(Sampler s, const double* w, std::size_t m, std::size_t n, std::uint64_t seed,
-          std::uint64_t stream, std::uint32_t* out, DrawScratch& scratch, int threads);
+          std::uint64_t stream, std::uint32_t* out, DrawScratch& scratch, int threads,
+          bool cumulated = false);
 
 /// How many times draw() would pick each particle, into counts (m): the same draw; systematic
 /// in O(m) for any n (KLD-sampling's draws are many times the particles).
