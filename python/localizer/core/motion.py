@@ -60,9 +60,9 @@ class GaussianNoise(Params):
     def problems(self) -> list[str]:
         return nonnegative(self, "sigma_x", "sigma_y", "sigma_theta", "k_trans", "k_rot")
 
-    def predict(self, core: rangelib.FilterCore, delta: np.ndarray, threads: int) -> None:
-        """Move the particles of ``core`` by noisy copies of ``delta`` (3,), in C++."""
-        core.predict_gaussian(tuple(delta), sigma_x=self.sigma_x, sigma_y=self.sigma_y, sigma_theta=self.sigma_theta,
+    def predict(self, core: rangelib.FilterCore, delta: tuple[float, float, float], threads: int) -> None:
+        """Move the particles of ``core`` by noisy copies of ``delta`` (dx, dy, dtheta), in C++."""
+        core.predict_gaussian(delta, sigma_x=self.sigma_x, sigma_y=self.sigma_y, sigma_theta=self.sigma_theta,
                               k_trans=self.k_trans, k_rot=self.k_rot, threads=threads)
 
     def sample(self, delta: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -106,9 +106,9 @@ class OdometryNoise(Params):
         """The same model from alphas tuned with translations in centimetres."""
         return cls(alpha1, alpha2 * 1e4, alpha3, alpha4 * 1e-4)
 
-    def predict(self, core: rangelib.FilterCore, delta: np.ndarray, threads: int) -> None:
-        """Move the particles of ``core`` by noisy copies of ``delta`` (3,), in C++."""
-        core.predict_odometry(tuple(delta), alpha1=self.alpha1, alpha2=self.alpha2, alpha3=self.alpha3,
+    def predict(self, core: rangelib.FilterCore, delta: tuple[float, float, float], threads: int) -> None:
+        """Move the particles of ``core`` by noisy copies of ``delta`` (dx, dy, dtheta), in C++."""
+        core.predict_odometry(delta, alpha1=self.alpha1, alpha2=self.alpha2, alpha3=self.alpha3,
                               alpha4=self.alpha4, threads=threads)
 
     def sample(self, delta: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -129,11 +129,12 @@ MOTION_MODELS: dict[str, type[GaussianNoise] | type[OdometryNoise] | None] = {
 def predict(core: rangelib.FilterCore, delta: np.ndarray, noise: MotionNoise | None, threads: int) -> None:
     """Move every particle of ``core`` by a noisy copy of the odometry increment ``delta`` (3,)
     (exactly for ``noise`` None); headings wrapped into ``[-pi, pi)``."""
-    delta = np.asarray(delta, dtype=float).reshape(3)
+    # Python floats: pybind11 converts them faster than numpy scalars.
+    increment = tuple(np.asarray(delta, dtype=float).reshape(3).tolist())
     if noise is None:
-        core.predict(tuple(delta), threads=threads)
+        core.predict(increment, threads=threads)
     else:
-        noise.predict(core, delta, threads)
+        noise.predict(core, increment, threads)
 
 
 def sample_motion(

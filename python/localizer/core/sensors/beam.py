@@ -258,7 +258,7 @@ class BeamModel:
             ranges,
             self.prepared_table,
             metres_per_cell=self.metres_per_cell,
-            sensor_offset=tuple(float(v) for v in laser_pose),
+            sensor_offset=tuple(np.asarray(laser_pose, dtype=float).tolist()),
             squash=self.params.squash,
             log=True,
             out=out,

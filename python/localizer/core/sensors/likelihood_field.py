@@ -143,7 +143,7 @@ class LikelihoodFieldModel:
             z_hit=p.z_hit,
             z_rand=p.z_rand,
             range_max=self.max_range,
-            laser_pose=tuple(float(v) for v in laser_pose),
+            laser_pose=tuple(np.asarray(laser_pose, dtype=float).tolist()),
             squash=p.squash,
             log=True,
             threads=self.threads,
