@@ -71,12 +71,16 @@ inline std::size_t Clusters::insert(const Key& key) {
 bool Clusters::fits_box(std::size_t n) {
   if (n == 0) return false;
   std::int64_t i0 = particle_keys_[0].i, i1 = i0, j0 = particle_keys_[0].j, j1 = j0;
-  bool headings = true;
-  for (const Key& key : particle_keys_) {
-    i0 = std::min(i0, key.i), i1 = std::max(i1, key.i);
-    j0 = std::min(j0, key.j), j1 = std::max(j1, key.j);
-    headings &= key.k >= 0 && key.k < theta_bins_;  // not for a non-finite heading's bucket
+  std::uint64_t off_bins = 0;  // a non-finite heading's bucket is past the bins
+  // Selects and a bitwise or, not std::min and &&: this loop then vectorizes.
+  const Key* keys = particle_keys_.data();
+  for (std::size_t p = 0; p < n; ++p) {
+    const std::int64_t i = keys[p].i, j = keys[p].j;
+    i0 = i < i0 ? i : i0, i1 = i > i1 ? i : i1;
+    j0 = j < j0 ? j : j0, j1 = j > j1 ? j : j1;
+    off_bins |= std::uint64_t(keys[p].k) >= std::uint64_t(theta_bins_);
   }
+  const bool headings = !off_bins;
   // At most about four cells a particle: clearing them costs less than hashing the particles.
   const std::uint64_t limit = 4 * std::uint64_t(n) + 4096;
   const std::uint64_t ni = std::uint64_t(i1) - std::uint64_t(i0) + 1, nj = std::uint64_t(j1) - std::uint64_t(j0) + 1;

@@ -52,31 +52,29 @@ void multinomial(const std::vector<double>& c, std::size_t n, std::uint64_t seed
   });
 }
 
-/// below[j] = how many systematic positions (u + i) / n lie below c[j], in O(m): the estimate
-/// ceil(c n - u) and one step either way as the positions round, in selects that vectorize;
-/// the rare estimate that moved is checked again step by step.
+/// below[j] = how many systematic positions (u + i) / n lie below c[j], in O(m): ceil(c n - u),
+/// clipped to [0, n], in a loop that vectorizes. The roundings of c n - u and of the positions
+/// are each below n 2^-51, so that count is exact wherever c n - u is farther than n 2^-48 from
+/// an integer; the rare one that is not is counted step by step from there.
 void systematic_below(const std::vector<double>& c, std::size_t n, double u,
                       std::vector<std::uint64_t>& below, int threads) {
-  const double count = double(n);
+  const double count = double(n), tolerance = count * 0x1p-48;
   const auto position = [&](std::uint64_t i) { return (u + double(i)) / count; };
   below.resize(c.size());
   const double* __restrict cw = c.data();
   std::uint64_t* __restrict out = below.data();
   parallel_for(c.size(), c.size() < 8192 ? 1 : threads, [&](std::size_t begin, std::size_t end) {
     constexpr std::size_t kRun = 256;
-    std::int64_t moved[kRun];
+    std::int64_t near[kRun];
     for (std::size_t first = begin; first < end; first += kRun) {
       const std::size_t last = std::min(end, first + kRun);
       for (std::size_t j = first; j < last; ++j) {
-        const double b = std::min(std::max(std::ceil(cw[j] * count - u), 0.0), count);
-        const double before = (u + (b - 1.0)) / count, at = (u + b) / count;  // positions b - 1 and b
-        const std::int64_t down = b > 0.0 && before >= cw[j] ? 1 : 0;
-        const std::int64_t up = !down && b < count && at < cw[j] ? 1 : 0;
-        out[j] = std::uint64_t(std::int64_t(b) - down + up);
-        moved[j - first] = down | up;
+        const double x = cw[j] * count - u, up = std::ceil(x);
+        out[j] = std::uint64_t(std::min(std::max(up, 0.0), count));
+        near[j - first] = up - x <= tolerance || x - (up - 1.0) <= tolerance ? 1 : 0;
       }
       for (std::size_t j = first; j < last; ++j) {
-        if (!moved[j - first]) continue;
+        if (!near[j - first]) continue;
         std::uint64_t b = below[j];
         while (b > 0 && position(b - 1) >= c[j]) --b;
         while (b < n && position(b) < c[j]) ++b;
