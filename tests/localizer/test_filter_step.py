@@ -191,3 +191,27 @@ def test_non_finite_poses_get_buckets_of_their_own_and_leave_the_rest_alone():
     got = rangelib.cluster_labels(np.vstack([particles, odd]), CELL_XY, CELL_THETA)
     np.testing.assert_array_equal(got[:3000], alone)  # the same numbering: by first appearance
     assert len(np.unique(got[3000:])) == 4 and not np.isin(got[3000:], alone).any()
+
+
+@pytest.mark.parametrize("cell_xy", [0.5, 0.3, 0.1, 7.0])
+def test_buckets_on_the_cells_edges_are_those_of_the_division(cell_xy):
+    """Coordinates on a cell's edge as it rounds and an ulp either side, headings on a bin's edge,
+    fall in the bucket of floor(x / cell_xy) and floor((theta + pi) / bin): each shares a bucket
+    with the middle of the cell numpy's floor gives it, and with no neighbour's."""
+    bins = int(np.floor(2 * np.pi / CELL_THETA))
+    width = 2 * np.pi / bins
+    edges = np.r_[np.arange(-40, 41) * cell_xy, np.arange(-40, 41) * cell_xy * 3.0]
+    values = np.r_[edges, np.nextafter(edges, -np.inf), np.nextafter(edges, np.inf)]
+    heading_edges = -np.pi + np.arange(bins) * width
+    headings = np.r_[heading_edges, np.nextafter(heading_edges, -np.inf), np.nextafter(heading_edges, np.inf)]
+    headings = headings[(headings >= -np.pi) & (headings < np.pi)]
+    poses = [(v, 0.25 * cell_xy, 0.01) for v in values] + [(0.25 * cell_xy, v, 0.01) for v in values]
+    poses += [(0.25 * cell_xy, 0.25 * cell_xy, h) for h in headings]
+    for x, y, theta in poses:
+        i, j = np.floor(x / cell_xy), np.floor(y / cell_xy)
+        k = np.floor((theta + np.pi) / width) % bins
+        middle = ((i + 0.5) * cell_xy, (j + 0.5) * cell_xy, -np.pi + (k + 0.5) * width)
+        assert rangelib.occupied_buckets(np.array([(x, y, theta), middle]), cell_xy, CELL_THETA) == 1, (x, y, theta)
+        for d in (-1.0, 1.0):
+            beside = (middle[0] + d * cell_xy, middle[1], middle[2])
+            assert rangelib.occupied_buckets(np.array([(x, y, theta), beside]), cell_xy, CELL_THETA) == 2
