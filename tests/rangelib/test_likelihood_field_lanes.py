@@ -163,3 +163,29 @@ def test_a_spread_cloud_weighed_tile_by_tile_gives_each_pose_its_own_weight():
         np.testing.assert_array_equal(skipped, expected)
         kept = [lf.eval_sensor_model(p[None], angles[~expected], ranges[~expected], **PARAMS)[0] for p in poses[:50]]
         np.testing.assert_array_equal(w[:50], kept)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 63, 64, 65, 255, 256, 257, 511, 512, 513, 1025])
+def test_the_tile_order_sorted_on_any_thread_count_weighs_every_pose_once(n):
+    """The tile order's keys, counts and scatter run in one contiguous part of the poses per
+    thread: for cloud sizes around the parts', the blocks' and the sample's boundaries, and
+    fewer poses than threads, every pose must be written once with its own weight (a pose never
+    written would keep the sentinel, one written twice would push another out), the same bits on
+    1 to 4 threads, and within the quantization bound of the model at the distances `distance`
+    reports. The poses span the whole grid (corners first, so that even 2 are sorted)."""
+    occ = walls((600, 700), seed=4)
+    grid = rangelib.OccupancyGrid(occ, 0.05, (1.0, 2.0, -0.3))
+    lf = rangelib.LikelihoodField(grid, MAX_DIST)
+    rng = np.random.default_rng(100 + n)
+    uv = np.r_[[[0.5, 0.5], [699.5, 599.5], [699.5, 0.5]], np.c_[rng.uniform(0, 700, n), rng.uniform(0, 600, n)]][:n]
+    poses = np.c_[grid.cell_to_world(uv), rng.uniform(-np.pi, np.pi, n)]
+    angles, ranges = scan(rng, 19)
+    alone = np.array([lf.eval_sensor_model(p[None], angles, ranges, **PARAMS, threads=1)[0] for p in poses])
+    for threads in (1, 2, 3, 4):
+        out = np.full(n, 7.0)  # not a log-likelihood: a pose left out would show
+        lf.eval_sensor_model(poses, angles, ranges, **PARAMS, threads=threads, out=out)
+        np.testing.assert_array_equal(out, alone)
+    heading = poses[:, 2:3] + angles
+    ends = np.stack([poses[:, :1] + ranges * np.cos(heading), poses[:, 1:2] + ranges * np.sin(heading)], axis=-1)
+    expected = log_p(lf.distance(ends.reshape(-1, 2)).reshape(n, -1), **PARAMS).sum(axis=1)
+    assert_within_levels(alone, expected, ranges, MAX_DIST, **PARAMS)

@@ -8,7 +8,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <utility>
 #include <vector>
+
+#include "rangelib/parallel.hpp"
 
 namespace rangelib {
 
@@ -18,9 +21,12 @@ namespace rangelib {
 /// consecutive tiles touch, and within a tile in index order (a stable counting sort). Empty
 /// (keep the given order) when n is below 2 or not below 2^32, or when the points, sampled, span
 /// a box of at most `min_cells` cells: a cloud that tight gains nothing from the order.
+/// The keys, counts and scatter run on `threads` threads (as parallel_for; `cell` is called
+/// from them), one contiguous part of the points each: the counts are merged tile by tile, part
+/// by part, so the order is the same on any number of threads.
 template <class Cell>
 std::vector<std::uint32_t> tile_order(std::size_t n, double w, double h, double side,
-                                      double min_cells, Cell&& cell) {
+                                      double min_cells, int threads, Cell&& cell) {
   std::vector<std::uint32_t> order;
   if (n < 2 || n > std::numeric_limits<std::uint32_t>::max()) return order;
   // The bounding box of every (n / 256)-th point, at most 511 (a NaN compares false).
@@ -40,27 +46,41 @@ std::vector<std::uint32_t> tile_order(std::size_t n, double w, double h, double 
   const auto tiles = [](double v, std::size_t most) {
     return std::size_t(std::min(std::max(std::ceil(v), 1.0), double(most)));
   };
-  const std::size_t tw = tiles(w / t, n), th = tiles(h / t, n / tw);
-  std::vector<std::uint32_t> key(n), start(tw * th + 1, 0);
+  const std::size_t tw = tiles(w / t, n), th = tiles(h / t, n / tw), nt = tw * th;
+  const std::size_t parts = std::min<std::size_t>(threads > 0 ? threads : hardware_threads(), n);
+  const auto first = [&](std::size_t part) { return part * n / parts; };
+  std::vector<std::uint32_t> key(n), next(parts * nt, 0);  // next: part p's counts at p * nt
   const double inv = 1.0 / t, last_col = double(tw - 1), last_row = double(th - 1);
   const std::uint32_t width = std::uint32_t(tw);
-  for (std::size_t i = 0; i < n; ++i) {  // no branches: it vectorizes
-    double gx, gy;
-    cell(i, gx, gy);
-    // Clamped as doubles (NaN to 0), so that the conversions are defined.
-    double cx = gx * inv, cy = gy * inv;
-    cx = cx > 0.0 ? cx : 0.0;
-    cy = cy > 0.0 ? cy : 0.0;
-    cx = cx < last_col ? cx : last_col;
-    cy = cy < last_row ? cy : last_row;
-    const std::uint32_t col = std::uint32_t(int(cx)), row = std::uint32_t(int(cy));
-    const std::uint32_t odd = row & 1u;  // this row right to left
-    key[i] = row * width + col + odd * (width - 1u - 2u * col);
-  }
-  for (std::size_t i = 0; i < n; ++i) ++start[key[i] + 1];
-  for (std::size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+  parallel_for(parts, threads, [&](std::size_t p0, std::size_t p1) {
+    for (std::size_t p = p0; p < p1; ++p) {
+      for (std::size_t i = first(p); i < first(p + 1); ++i) {  // no branches: it vectorizes
+        double gx, gy;
+        cell(i, gx, gy);
+        // Clamped as doubles (NaN to 0: max returns its first argument then), so that the
+        // conversions are defined.
+        const double cx = std::min(last_col, std::max(0.0, gx * inv));
+        const double cy = std::min(last_row, std::max(0.0, gy * inv));
+        const std::uint32_t col = std::uint32_t(int(cx)), row = std::uint32_t(int(cy));
+        const std::uint32_t odd = row & 1u;  // this row right to left
+        key[i] = row * width + col + odd * (width - 1u - 2u * col);
+      }
+      std::uint32_t* count = next.data() + p * nt;
+      for (std::size_t i = first(p); i < first(p + 1); ++i) ++count[key[i]];
+    }
+  });
+  // Each part's first slot in each tile: tile by tile, and within a tile part by part.
+  std::uint32_t at = 0;
+  for (std::size_t k = 0; k < nt; ++k)
+    for (std::size_t p = 0; p < parts; ++p) at += std::exchange(next[p * nt + k], at);
   order.resize(n);
-  for (std::size_t i = 0; i < n; ++i) order[start[key[i]]++] = std::uint32_t(i);
+  parallel_for(parts, threads, [&](std::size_t p0, std::size_t p1) {
+    for (std::size_t p = p0; p < p1; ++p) {
+      std::uint32_t* slot = next.data() + p * nt;
+      for (std::size_t i = first(p); i < first(p + 1); ++i)
+        order[slot[key[i]]++] = std::uint32_t(i);
+    }
+  });
   return order;
 }
 
