@@ -20,25 +20,40 @@
 namespace rangelib {
 namespace {
 
-/// One parallel_for: chunks handed out by an atomic counter to whichever thread asks next.
+/// One parallel_for: [0, n) in chunks of `chunk`, the chunks in contiguous shares (one, or one
+/// per thread). A thread takes the chunks of its own share in order, then those left in the
+/// next shares, each from an atomic counter: every chunk runs once, on whichever thread asks
+/// first.
 struct Job {
-  Job(const std::function<void(std::size_t, std::size_t)>& b, std::size_t count, std::size_t c)
-      : body(&b), n(count), chunk(c) {}
+  Job(const std::function<void(std::size_t, std::size_t)>& b, std::size_t count, std::size_t c,
+      std::size_t shares)
+      : body(&b), n(count), chunk(c), chunks((count + c - 1) / c), next(shares) {
+    for (std::size_t i = 0; i < shares; ++i) next[i] = first(i);
+  }
 
   const std::function<void(std::size_t, std::size_t)>* body;
-  std::size_t n, chunk;
-  std::atomic<std::size_t> next{0};
+  std::size_t n, chunk, chunks;
+  std::vector<std::atomic<std::size_t>> next;  // each share's next chunk
   std::atomic<long> seats{0};  // pool workers that may still join
   std::exception_ptr error;  // the first exception thrown; the others stop taking chunks
   std::mutex error_mutex;
 
-  void work() {
+  /// The first chunk of share i (`chunks` for i = the number of shares).
+  std::size_t first(std::size_t i) const { return i * chunks / next.size(); }
+
+  /// Runs chunks, starting with share `seat` modulo the number of shares.
+  void work(std::size_t seat) {
+    const std::size_t shares = next.size();
     try {
-      for (std::size_t b; (b = next.fetch_add(chunk)) < n;) (*body)(b, std::min(n, b + chunk));
+      for (std::size_t k = 0; k < shares; ++k) {
+        const std::size_t i = (seat + k) % shares, end = first(i + 1);
+        for (std::size_t c; (c = next[i].fetch_add(1)) < end;)
+          (*body)(c * chunk, std::min(n, (c + 1) * chunk));
+      }
     } catch (...) {
       std::lock_guard<std::mutex> lock(error_mutex);
       if (!error) error = std::current_exception();
-      next = n;
+      for (auto& share : next) share = chunks;
     }
   }
 };
@@ -105,7 +120,7 @@ class Pool {
       ++generation_;
     }
     wake_.notify_all();
-    job.work();
+    job.work(0);
     job_ = nullptr;  // closed: from here on no worker joins
     if (spin_until([&] { return active_ == 0; }, kSpinMicros)) return;
     std::unique_lock<std::mutex> lock(mutex_);
@@ -127,7 +142,8 @@ class Pool {
       }
       ++active_;  // before reading the job: its caller waits for this worker if it sees it
       Job* job = job_;
-      if (job && job->seats.fetch_sub(1) > 0) job->work();
+      const long seat = job ? job->seats.fetch_sub(1) : 0;  // 1 .. helpers: a share each
+      if (seat > 0) job->work(std::size_t(seat));
       if (--active_ == 0) {
         std::lock_guard<std::mutex> lock(mutex_);  // so that a caller about to sleep hears it
         done_.notify_one();
@@ -172,17 +188,17 @@ void check_threads(int threads) {
                                 std::to_string(threads));
 }
 
-void parallel_for(std::size_t n, int threads,
-                  const std::function<void(std::size_t, std::size_t)>& body) {
-  check_threads(threads);
-  if (n == 0) return;
-  const std::size_t t = std::min<std::size_t>(threads > 0 ? threads : hardware_threads(), n);
+namespace {
+
+/// Runs body over [0, n) on t threads (0 < t <= n) in about 16 chunks per thread: fine enough to
+/// balance, coarse enough to keep the counters cold; in `shares` shares (see Job).
+void run(std::size_t n, std::size_t t, std::size_t shares,
+         const std::function<void(std::size_t, std::size_t)>& body) {
   if (t == 1) {
     body(0, n);
     return;
   }
-  // About 16 chunks per thread: fine enough to balance, coarse enough to keep the atomic cold.
-  Job job(body, n, std::max<std::size_t>(1, n / (t * 16)));
+  Job job(body, n, std::max<std::size_t>(1, n / (t * 16)), shares);
   Pool* shared = in_worker ? nullptr : &the_pool();
   std::unique_lock<std::mutex> use;
   if (shared) use = std::unique_lock<std::mutex>(shared->busy, std::try_to_lock);
@@ -192,18 +208,31 @@ void parallel_for(std::size_t n, int threads,
     std::vector<std::thread> helpers;
     helpers.reserve(t - 1);
     for (std::size_t i = 1; i < t; ++i)
-      if (!start_thread([&job] { job.work(); }, false, &helpers)) break;
-    job.work();
+      if (!start_thread([&job, i] { job.work(i); }, false, &helpers)) break;
+    job.work(0);
     for (auto& h : helpers) h.join();
   }
   if (job.error) std::rethrow_exception(job.error);
 }
 
+std::size_t thread_count(int threads, std::size_t n) {
+  check_threads(threads);
+  return std::min<std::size_t>(threads > 0 ? threads : hardware_threads(), n);
+}
+
+}  // namespace
+
+void parallel_for(std::size_t n, int threads,
+                  const std::function<void(std::size_t, std::size_t)>& body) {
+  const std::size_t t = thread_count(threads, n);
+  if (n > 0) run(n, t, 1, body);
+}
+
 void parallel_for_blocks(std::size_t n, std::size_t block, int threads,
                          const std::function<void(std::size_t, std::size_t)>& body) {
-  parallel_for((n + block - 1) / block, threads, [&](std::size_t b, std::size_t e) {
-    body(b * block, std::min(n, e * block));
-  });
+  const std::size_t blocks = (n + block - 1) / block, t = thread_count(threads, blocks);
+  if (blocks == 0) return;
+  run(blocks, t, t, [&](std::size_t b, std::size_t e) { body(b * block, std::min(n, e * block)); });
 }
 
 }  // namespace rangelib

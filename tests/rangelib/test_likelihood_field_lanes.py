@@ -5,6 +5,8 @@ endpoint however far off the map reads max_dist."""
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -165,20 +167,30 @@ def test_a_spread_cloud_weighed_tile_by_tile_gives_each_pose_its_own_weight():
         np.testing.assert_array_equal(w[:50], kept)
 
 
+@pytest.fixture(scope="module")
+def big_room():
+    """A grid of 600 x 700 cells, more than the 512 x 512 a cloud must span to be sorted."""
+    return rangelib.OccupancyGrid(walls((600, 700), seed=4), 0.05, (1.0, 2.0, -0.3))
+
+
+def over_the_grid(grid, rng, n):
+    """n poses over the whole grid, corners first (so that even 2 span it)."""
+    uv = np.r_[[[0.5, 0.5], [699.5, 599.5], [699.5, 0.5]], np.c_[rng.uniform(0, 700, n), rng.uniform(0, 600, n)]][:n]
+    return np.c_[grid.cell_to_world(uv), rng.uniform(-np.pi, np.pi, n)]
+
+
 @pytest.mark.parametrize("n", [2, 3, 5, 63, 64, 65, 255, 256, 257, 511, 512, 513, 1025])
-def test_the_tile_order_sorted_on_any_thread_count_weighs_every_pose_once(n):
+def test_the_tile_order_sorted_on_any_thread_count_weighs_every_pose_once(big_room, n):
     """The tile order's keys, counts and scatter run in one contiguous part of the poses per
-    thread: for cloud sizes around the parts', the blocks' and the sample's boundaries, and
-    fewer poses than threads, every pose must be written once with its own weight (a pose never
-    written would keep the sentinel, one written twice would push another out), the same bits on
-    1 to 4 threads, and within the quantization bound of the model at the distances `distance`
-    reports. The poses span the whole grid (corners first, so that even 2 are sorted)."""
-    occ = walls((600, 700), seed=4)
-    grid = rangelib.OccupancyGrid(occ, 0.05, (1.0, 2.0, -0.3))
+    thread, and each thread weighs a share of the blocks first: for cloud sizes around the
+    parts', the blocks' and the sample's boundaries, and fewer poses than threads, every pose
+    must be written once with its own weight (a pose never written would keep the sentinel, one
+    written twice would push another out), the same bits on 1 to 4 threads, and within the
+    quantization bound of the model at the distances `distance` reports."""
+    grid = big_room
     lf = rangelib.LikelihoodField(grid, MAX_DIST)
     rng = np.random.default_rng(100 + n)
-    uv = np.r_[[[0.5, 0.5], [699.5, 599.5], [699.5, 0.5]], np.c_[rng.uniform(0, 700, n), rng.uniform(0, 600, n)]][:n]
-    poses = np.c_[grid.cell_to_world(uv), rng.uniform(-np.pi, np.pi, n)]
+    poses = over_the_grid(grid, rng, n)
     angles, ranges = scan(rng, 19)
     alone = np.array([lf.eval_sensor_model(p[None], angles, ranges, **PARAMS, threads=1)[0] for p in poses])
     for threads in (1, 2, 3, 4):
@@ -189,3 +201,19 @@ def test_the_tile_order_sorted_on_any_thread_count_weighs_every_pose_once(n):
     ends = np.stack([poses[:, :1] + ranges * np.cos(heading), poses[:, 1:2] + ranges * np.sin(heading)], axis=-1)
     expected = log_p(lf.distance(ends.reshape(-1, 2)).reshape(n, -1), **PARAMS).sum(axis=1)
     assert_within_levels(alone, expected, ranges, MAX_DIST, **PARAMS)
+
+
+def test_concurrent_callers_of_the_tiled_kernel_each_get_their_own_weights(big_room):
+    """Python threads weigh spread clouds at once (the GIL is released): one caller uses the
+    pool, the others threads of their own, each thread starting on its own share of the blocks;
+    every weight is the pose's own."""
+    lf = rangelib.LikelihoodField(big_room, MAX_DIST)
+    rng = np.random.default_rng(11)
+    poses = over_the_grid(big_room, rng, 3000)
+    angles, ranges = scan(rng, 19)
+    want = lf.eval_sensor_model(poses, angles, ranges, **PARAMS, threads=1)
+    jobs = [(poses[i % 3 :: 3], 2 + i % 3) for i in range(9)]
+    with ThreadPoolExecutor(3) as pool:
+        got = list(pool.map(lambda job: lf.eval_sensor_model(job[0], angles, ranges, **PARAMS, threads=job[1]), jobs))
+    for i, g in enumerate(got):
+        np.testing.assert_array_equal(g, want[i % 3 :: 3])

@@ -22,7 +22,10 @@ void parallel_for(std::size_t n, int threads,
 
 /// parallel_for over [0, n) in chunks of whole blocks of `block` indices (block > 0): every
 /// chunk but the one that ends at n is a multiple of `block` long, and a call of at most one
-/// block stays on the calling thread.
+/// block stays on the calling thread. Each thread starts on a contiguous share of the chunks of
+/// its own (the calling thread on the first), then helps with the others': neighbouring
+/// indices stay on one core, for a kernel whose neighbours read the same data (poses in tile
+/// order).
 void parallel_for_blocks(std::size_t n, std::size_t block, int threads,
                          const std::function<void(std::size_t, std::size_t)>& body);
 
