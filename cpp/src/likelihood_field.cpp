@@ -276,14 +276,12 @@ class LikelihoodField::PoseFrame {
 
   /// The order to weigh poses in: as given (empty) unless they span over 512 x 512 cells (over
   /// half a MiB of levels, a small L2, missed in a random order), then by 32-cell tiles.
-  std::vector<std::uint32_t> order(const double* poses, std::size_t n, int wb, int hb,
-                                   int threads) const {
-    const auto cell = [&](std::size_t i, double& x, double& y) {
+  auto order(const double* poses, std::size_t n, int wb, int hb, int threads) const {
+    return tile_order(n, wb, hb, 32.0, 512.0 * 512.0, threads, [&](auto i, double& x, double& y) {
       const double* p = poses + 3 * i;
       x = (t_.x() + (ax_.x() * p[0] + ay_.x() * p[1])) + bias_x_;
       y = (t_.y() + (ax_.y() * p[0] + ay_.y() * p[1])) + bias_y_;
-    };
-    return tile_order(n, wb, hb, 32.0, 512.0 * 512.0, threads, cell);
+    });
   }
 
   /// Fills `block` with poses [b0, b0 + count) (count > 0) of `order` (null: as given), valid[i]
