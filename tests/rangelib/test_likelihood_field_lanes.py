@@ -160,7 +160,7 @@ def test_a_spread_cloud_weighed_tile_by_tile_gives_each_pose_its_own_weight():
 @pytest.fixture(scope="module")
 def big_room():
     """A grid of 600 x 700 cells, more than the 512 x 512 a cloud must span to be sorted."""
-    return rangelib.OccupancyGrid(walls((600, 700), seed=4), 0.05, (1.0, 2.0, -0.3))
+    return rangelib.OccupancyGrid(walled_blocks((600, 700), 4, blocks=15, largest=6), 0.05, (1.0, 2.0, -0.3))
 
 
 def over_the_grid(grid, rng, n):
