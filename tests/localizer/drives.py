@@ -1,4 +1,5 @@
-"""A small synthetic world for replay and command-line tests: a room with furniture and a drive.
+"""Small synthetic worlds for replay and command-line tests: a room with furniture and a drive,
+and two rooms that look alike.
 
 Scans are exact Bresenham ranges from the true poses, so a correct filter tracks the drive closely.
 """
@@ -27,6 +28,24 @@ def room_map() -> Map:
     occupied[100:160, 120:125] = True  # a partition from the top wall
     occupied[60:70, 180:230] = True  # a shelf
     return Map.from_occupancy(occupied, RESOLUTION, (-1.0, -1.0, 0.0))
+
+
+ROOM = 80  # cells: 4 m wide rooms, the second 4.05 m to the right of the first
+TWIN = (ROOM + 1) * RESOLUTION  # how far the second room is from the first
+PILLAR = (slice(10, 16), slice(ROOM + 2 + 45, ROOM + 2 + 50))  # in the second room, right of its centre
+
+
+def two_rooms(pillar: bool) -> Map:
+    """Two closed 4 x 3 m rooms side by side, each with the same asymmetric furniture (no rotation
+    or mirror maps a room onto itself); with ``pillar``, the second room also has a pillar."""
+    occupied = np.zeros((62, 2 * ROOM + 3), dtype=bool)
+    occupied[[0, -1], :] = True
+    occupied[:, [0, ROOM + 1, -1]] = True
+    for left in (1, ROOM + 2):
+        occupied[1:15, left + 5 : left + 25] = True  # a desk along the bottom wall, left of centre
+        occupied[40:61, left + 60 : left + 64] = True  # a partition from the top wall, right of centre
+    occupied[PILLAR] = pillar
+    return Map.from_occupancy(occupied, RESOLUTION, (0.0, 0.0, 0.0))
 
 
 def true_drive(scans: int = 40) -> np.ndarray:

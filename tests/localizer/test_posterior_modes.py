@@ -4,32 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from drives import drive_records
+from drives import TWIN, drive_records, two_rooms
 
 from localizer.convergence import Convergence
 from localizer.core.config import FilterConfig
-from localizer.core.grid_map import Map
 from localizer.core.se2 import compose
 from localizer.replay import replay
-
-RES = 0.05
-ROOM = 80  # cells: 4 m wide rooms, the second 4.05 m to the right of the first
-TWIN = (ROOM + 1) * RES  # how far the second room is from the first
-
-
-def two_rooms(differ: bool) -> Map:
-    """Two closed 4 x 3 m rooms side by side, each with the same asymmetric furniture (no rotation
-    or mirror maps a room onto itself); with ``differ``, the second room also has a pillar."""
-    occupied = np.zeros((62, 2 * ROOM + 3), dtype=bool)
-    occupied[[0, -1], :] = True
-    occupied[:, [0, ROOM + 1, -1]] = True
-    for left in (1, ROOM + 2):
-        occupied[1:15, left + 5 : left + 25] = True  # a desk along the bottom wall, left of centre
-        occupied[40:61, left + 60 : left + 64] = True  # a partition from the top wall, right of centre
-    if differ:
-        occupied[10:16, ROOM + 2 + 45 : ROOM + 2 + 50] = True  # a pillar in the second room
-    return Map.from_occupancy(occupied, RES, (0.0, 0.0, 0.0))
-
 
 def drive(start: np.ndarray, scans: int = 20) -> np.ndarray:
     """Poses (scans, 3): 5 still, then 4 cm and 0.02 rad a scan."""
@@ -52,7 +32,7 @@ def config() -> FilterConfig:
 
 
 def test_two_identical_rooms_leave_two_modes_and_the_summary_says_ambiguous(config) -> None:
-    map = two_rooms(differ=False)
+    map = two_rooms(pillar=False)
     truth = drive(np.array([1.2, 1.5, 0.3]))
     result = replay(map, drive_records(map, truth), config)
     posterior = result.summary()["posterior"]
@@ -75,7 +55,7 @@ def test_two_identical_rooms_leave_two_modes_and_the_summary_says_ambiguous(conf
 
 
 def test_a_difference_between_the_rooms_converges_to_the_true_one(config) -> None:
-    map = two_rooms(differ=True)
+    map = two_rooms(pillar=True)
     truth = drive(np.array([TWIN + 1.2, 1.5, 0.3]))  # in the room with the pillar, which it sees
     result = replay(map, drive_records(map, truth), config)
     posterior = result.summary()["posterior"]

@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rangelib
-from drives import drive_records, room_map
+from drives import RESOLUTION, TWIN, drive_records, room_map, two_rooms
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import logsumexp
 
 from localizer.core.config import FilterConfig
 from localizer.core.filter import ParticleFilter
-from localizer.core.grid_map import Map
 from localizer.core.se2 import compose, laser_poses
 from localizer.core.tempering import TemperingParams, weighted_log_mean
 from localizer.errors import LocalizerError
@@ -153,24 +152,6 @@ def test_the_weighted_log_mean_counts_non_finite_as_zero_likelihood() -> None:
     assert weighted_log_mean(np.full(3, -np.inf), np.full(3, 1 / 3)) is None
 
 
-RES = 0.05
-ROOM = 80  # cells: two 4 x 3 m rooms side by side
-TWIN = (ROOM + 1) * RES
-PILLAR = (slice(10, 16), slice(ROOM + 2 + 45, ROOM + 2 + 50))  # in the second room, right of its centre
-
-
-def two_rooms(pillar: bool) -> Map:
-    """Two closed rooms with the same asymmetric furniture; with ``pillar``, the second room has one."""
-    occupied = np.zeros((62, 2 * ROOM + 3), dtype=bool)
-    occupied[[0, -1], :] = True
-    occupied[:, [0, ROOM + 1, -1]] = True
-    for left in (1, ROOM + 2):
-        occupied[1:15, left + 5 : left + 25] = True  # a desk along the bottom wall
-        occupied[40:61, left + 60 : left + 64] = True  # a partition from the top wall
-    occupied[PILLAR] = pillar
-    return Map.from_occupancy(occupied, RES, (0.0, 0.0, 0.0))
-
-
 def turning_drive(scans: int = 50) -> np.ndarray:
     """In the pillar's room facing away from it (west), 3 still scans, then a left turn toward it
     (0.06 rad and 2 cm a scan)."""
@@ -186,7 +167,7 @@ def first_scan_seeing_the_pillar(poses: np.ndarray) -> int:
     for k, pose in enumerate(poses):
         laser = laser_poses(pose, CMU_LASER.offset)[None, :]
         with_, without = (c.calc_range_repeat_angles(laser, CMU_LASER.angles())[0] for c in casters)
-        if np.any(np.abs(with_ - without) > 2 * RES):
+        if np.any(np.abs(with_ - without) > 2 * RESOLUTION):
             return k
     raise AssertionError("the drive never sees the pillar")
 
