@@ -13,36 +13,34 @@
 namespace rangelib {
 namespace {
 
-// Runs of one label (resampled copies sit together, a draw's indices come sorted) are summed in
-// a register: adding to memory each time waits on the store before.
+/// out[label(k)] += value(k) for every k < n, each run of one label summed in a register first
+/// (resampled copies sit together, a draw's indices come sorted): adding to memory each time
+/// waits on the store before.
+template <class Label, class Value, class T>
+void add_in_runs(std::size_t n, Label&& label, Value&& value, std::vector<T>& out) {
+  if (n == 0) return;
+  std::uint32_t current = label(0);
+  T run = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (label(k) != current) {
+      out[current] += run;
+      current = label(k), run = 0;
+    }
+    run += value(k);
+  }
+  out[current] += run;
+}
 
 /// counts[labels[indices[k]]] += 1 for every k (counts sized and zeroed by the caller).
 void count_labels(const std::vector<std::uint32_t>& indices, const std::uint32_t* labels,
                   std::vector<std::uint32_t>& counts) {
-  if (indices.empty()) return;
-  std::uint32_t label = labels[indices[0]], run = 0;
-  for (const std::uint32_t j : indices) {
-    if (labels[j] != label) {
-      counts[label] += run;
-      label = labels[j], run = 0;
-    }
-    ++run;
-  }
-  counts[label] += run;
+  add_in_runs(indices.size(), [&](std::size_t k) { return labels[indices[k]]; },
+              [](std::size_t) { return 1u; }, counts);
 }
 
-/// mass[labels[i]] += w[i] for every i < n, each run of one label summed first.
+/// mass[labels[i]] += w[i] for every i < n.
 void add_by_label(const double* w, const std::uint32_t* labels, std::size_t n, std::vector<double>& mass) {
-  std::uint32_t label = labels[0];
-  double run = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (labels[i] != label) {
-      mass[label] += run;
-      label = labels[i], run = 0.0;
-    }
-    run += w[i];
-  }
-  mass[label] += run;
+  add_in_runs(n, [&](std::size_t i) { return labels[i]; }, [&](std::size_t i) { return w[i]; }, mass);
 }
 
 }  // namespace
