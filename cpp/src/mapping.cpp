@@ -128,8 +128,7 @@ void LogOddsGrid::integrate(const double* poses, std::size_t scans, const double
   check_threads(threads);
   if (std::isnan(max_range)) throw std::invalid_argument("max_range must not be NaN");
   if (scans == 0 || beams == 0) return;
-  const std::size_t want = threads > 0 ? std::size_t(threads) : std::size_t(hardware_threads());
-  const std::size_t nblocks = std::min(want, scans);
+  const std::size_t nblocks = thread_count(threads, scans);
   blocks_.resize(std::max(blocks_.size(), nblocks));
   // Block b takes the scans [b * scans / nblocks, (b + 1) * scans / nblocks).
   const auto first = [&](std::size_t b) { return b * scans / nblocks; };

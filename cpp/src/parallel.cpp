@@ -215,12 +215,12 @@ void run(std::size_t n, std::size_t t, std::size_t shares,
   if (job.error) std::rethrow_exception(job.error);
 }
 
+}  // namespace
+
 std::size_t thread_count(int threads, std::size_t n) {
   check_threads(threads);
   return std::min<std::size_t>(threads > 0 ? threads : hardware_threads(), n);
 }
-
-}  // namespace
 
 void parallel_for(std::size_t n, int threads,
                   const std::function<void(std::size_t, std::size_t)>& body) {

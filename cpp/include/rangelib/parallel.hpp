@@ -12,6 +12,10 @@ int hardware_threads();
 /// Throws std::invalid_argument unless `threads` is a thread count: >= 0, 0 meaning all cores.
 void check_threads(int threads);
 
+/// The threads a call over n items runs on: `threads` (0 = all hardware threads), at most n;
+/// checked by check_threads.
+std::size_t thread_count(int threads, std::size_t n);
+
 /// Calls body(begin, end) over disjoint chunks covering [0, n), on `threads` threads
 /// (0 = all hardware threads; checked by check_threads). Chunks are handed out dynamically,
 /// since rays differ in cost; each index is computed by exactly one call, so results never

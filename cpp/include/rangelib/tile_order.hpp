@@ -47,7 +47,7 @@ std::vector<std::uint32_t> tile_order(std::size_t n, double w, double h, double 
     return std::size_t(std::min(std::max(std::ceil(v), 1.0), double(most)));
   };
   const std::size_t tw = tiles(w / t, n), th = tiles(h / t, n / tw), nt = tw * th;
-  const std::size_t parts = std::min<std::size_t>(threads > 0 ? threads : hardware_threads(), n);
+  const std::size_t parts = thread_count(threads, n);
   const auto first = [&](std::size_t part) { return part * n / parts; };
   std::vector<std::uint32_t> key(n), next(parts * nt, 0);  // next: part p's counts at p * nt
   const double inv = 1.0 / t, last_col = double(tw - 1), last_row = double(th - 1);
