@@ -57,3 +57,30 @@ def test_fused_kernel_equals_repeat_angles_plus_table_lookup(caster_of, log):
             # table-cell boundary may round either way, so allow a few particles to differ.
             close = np.isclose(got, want, rtol=1e-9, atol=1e-12 if not log else 1e-9)
             assert close.mean() >= 0.98, f"{(~close).sum()} of {n} particles differ"
+
+
+@pytest.mark.parametrize("method", ["Bresenham", "RayMarching"])
+def test_ranges_on_half_cells_round_up_and_clip_to_the_table(method):
+    """Exact casters on a quarter-metre grid give ranges of whole cells and a half from cell
+    centres: each must take the cell above (round half up, as std::round, not numpy's half to
+    even), those beyond the table its last row, and a NaN angle a NaN weight. Seven poses of five
+    beams: neither a multiple of the four lanes."""
+    occupied = np.zeros((20, 20), bool)
+    occupied[:, 0] = occupied[:, 15] = occupied[0, :] = occupied[19, :] = True
+    caster = getattr(rangelib, method)(rangelib.OccupancyGrid(occupied, 0.25), 10.0)
+    cells = [(1, 3), (2, 4), (3, 5), (4, 6), (5, 7), (6, 8), (7, 9)]
+    poses = np.array([[0.25 * c + 0.125, 0.25 * r + 0.125, 0.0] for c, r in cells])
+    angles = np.array([0.0, np.pi, np.pi / 2, -np.pi / 2, 0.0])
+    in_cells = 4 * caster.calc_range_repeat_angles(poses, angles)
+    assert np.all(in_cells % 1 == 0.5)  # the premise: every range on a half cell
+    t = 14
+    table = np.random.default_rng(3).uniform(0.1, 1.0, (t, t))
+    observed = np.array([1.0, 2.0, 3.0, 0.5, 1.5])
+    got = caster.eval_sensor_model(poses, angles, observed, table, metres_per_cell=0.25, log=True)
+    z = np.minimum(np.floor(observed * 4 + 0.5), t - 1).astype(int)
+    d = np.minimum(in_cells + 0.5, t - 1).astype(int)
+    np.testing.assert_allclose(got, np.log(table[z[None, :], d]).sum(axis=1), rtol=1e-12)
+    half_even = np.minimum(np.round(in_cells), t - 1).astype(int)
+    assert not np.allclose(got, np.log(table[z[None, :], half_even]).sum(axis=1))
+    angles[2] = np.nan
+    assert np.isnan(caster.eval_sensor_model(poses, angles, observed, table, metres_per_cell=0.25)).all()

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "rangelib/batch.hpp"
+#include "rangelib/beam_score.hpp"
 #include "rangelib/sensor_table.hpp"
 
 #include <algorithm>
@@ -13,14 +14,6 @@
 #include <vector>
 
 namespace rangelib {
-
-/// std::round(x) for x >= 0 or NaN, inline and branch-free (the library call was a tenth of the
-/// sensor model, and a branch on the fraction is mispredicted half the time).
-inline double round_nonnegative(double x) {
-  const double t = std::trunc(x);
-  const double up = x - t >= 0.5 ? 1.0 : 0.0;  // x - t is exact
-  return t + up;
-}
 
 /// Parameters of the fused sensor-model evaluation.
 struct SensorModelParams {
@@ -115,6 +108,7 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const Sca
   parallel_for(n, threads, [&](std::size_t b, std::size_t e) {
     std::vector<Pose2> sensors(kPoses);
     std::vector<double> ranges(kPoses * beams), acc(kPoses);
+    std::vector<std::int32_t> cells(kPoses * beams);
     for (std::size_t b0 = b; b0 < e; b0 += kPoses) {
       const std::size_t count = std::min(kPoses, e - b0);
       for (std::size_t i = 0; i < count; ++i) {
@@ -129,16 +123,8 @@ void eval_sensor_model(const M& m, const double* poses, std::size_t n, const Sca
         acc[i] = std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.theta) ? 0.0 : kNaN;
       }
       cast_fans(m, fan, sensors.data(), count, [&](std::size_t q, double r) { ranges[q] = r; });
-      // Beam by beam across the block: the poses' sums are independent chains of additions
-      // (each still in beam order), which the processor overlaps.
-      for (std::size_t j = 0; j < beams; ++j) {
-        const double* row = scan.rows[j];
-        for (std::size_t i = 0; i < count; ++i) {
-          // A NaN range stays NaN through min and round and fails the comparison.
-          const double d = std::min(round_nonnegative(ranges[i * beams + j] * inv), top);
-          acc[i] += d >= 0.0 ? row[std::ptrdiff_t(d)] : kNaN;
-        }
-      }
+      table_cells(ranges.data(), count * beams, inv, top, cells.data());
+      add_log_likelihoods(scan.rows.data(), cells.data(), count, beams, acc.data());
       for (std::size_t i = 0; i < count; ++i) {
         const double ll = params.squash * acc[i];
         out[b0 + i] = params.log ? ll : std::exp(ll);
