@@ -60,7 +60,9 @@ def test_every_key_of_the_flat_layout_lands_in_its_section():
         value = changed(default, flat)
         config = FilterConfig.from_dict({flat: value})
         got = getattr(config, key) if section == "" else getattr(getattr(config, section), key)
-        assert got == pytest.approx(value) and got != default, flat
+        # The flat layout's beam widths and rates were per 0.2 m table cell.
+        want = value * 0.2 if flat == "sigma_hit" else value / 0.2 if flat == "lambda_short" else value
+        assert got == pytest.approx(want) and got != default, flat
     assert FilterConfig.from_dict({"deterministic": True}).motion is None
     assert FilterConfig.from_dict({"deterministic": False}).motion_model == "odometry"
 
@@ -69,11 +71,27 @@ def test_a_file_of_the_flat_layout_reads_as_before():
     flat = {"particles": 3000, "sigma_hit": 4.0, "odom_alpha2": 0.2, "motion_sigma_x": 0.03, "update_min_d": 0.1,
             "laser_offset": [0.1, 0.0, 0.0], "laser_beams": 90, "converged_min_weight": 0.8, "max_range": 30.0}
     run = RunConfig.from_dict(flat)
-    assert run.filter.particles == 3000 and run.filter.beam.sigma_hit == 4.0 and run.filter.odometry.alpha2 == 0.2
+    assert run.filter.particles == 3000 and run.filter.odometry.alpha2 == 0.2
+    # 4 of its table cells, which were 0.2 m when the file set no metres_per_cell.
+    assert run.filter.beam.sigma_hit == pytest.approx(0.8) and run.filter.beam.metres_per_cell == 0.2
     assert run.filter.gaussian.sigma_x == 0.03 and run.filter.update.min_d == 0.1 and run.filter.scan.max_range == 30.0
     assert run.laser.offset == (0.1, 0.0, 0.0) and run.laser.beams == 90 and run.convergence.min_weight == 0.8
     assert set(RUN_FLAT_KEYS) == {"laser_beams", "laser_fov", "laser_max_range", "laser_offset",
                                   "converged_position_std", "converged_heading_std", "converged_min_weight"}
+
+
+def test_the_flat_layouts_beam_cells_become_metres_at_its_metres_per_cell():
+    config = FilterConfig.from_dict({"sigma_hit": 5, "lambda_short": 0.05, "metres_per_cell": 0.1, "table_width": 300})
+    assert config.beam.sigma_hit == pytest.approx(0.5) and config.beam.lambda_short == pytest.approx(0.5)
+    assert config.beam.metres_per_cell == 0.1 and config.beam.table_width == 300
+    # A table width alone keeps the layout's 0.2 m cells: the table spans the same 60 m.
+    assert FilterConfig.from_dict({"table_width": 300}).beam.metres_per_cell == 0.2
+    # A nested value is already in metres, and wins over a flat one.
+    mixed = FilterConfig.from_dict({"sigma_hit": 5, "beam": {"sigma_hit": 0.3}})
+    assert mixed.beam.sigma_hit == 0.3 and mixed.beam.metres_per_cell == 0.2
+    assert FilterConfig.from_dict({"metres_per_cell": 0.0}).beam.metres_per_cell == 0.0  # nothing in cells
+    with pytest.raises(LocalizerError, match="sigma_hit are in table cells.*metres_per_cell 0.0"):
+        FilterConfig.from_dict({"sigma_hit": 5, "metres_per_cell": 0})
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,9 @@
 model (``odometry``, ``gaussian``), ``resampling``, ``initialization``, ``recovery``,
 ``estimate``, ``update`` and ``tempering``. As a mapping (a YAML file) it is the same nesting; files of the
 earlier flat layout (``sigma_hit: 5``, ``odom_alpha1: 0.05``, ...) are read through
-:data:`FLAT_KEYS`.
+:data:`FLAT_KEYS`, their values meaning what they meant: that layout's beam table had 0.2 m cells
+unless the file set ``metres_per_cell``, and its ``sigma_hit`` (cells) and ``lambda_short`` (per
+cell) become the beam section's metres.
 """
 
 from __future__ import annotations
@@ -114,6 +116,33 @@ FLAT_KEYS: dict[str, tuple[str, str]] = {
 }
 
 
+#: The flat layout's metres per beam-table cell when a file set none.
+FLAT_METRES_PER_CELL = 0.2
+
+
+def _flat_beam(values: dict[str, Any]) -> dict[str, Any]:
+    """The flat layout's beam keys in the beam section's units: ``sigma_hit`` in table cells
+    times the metres per cell, ``lambda_short`` per cell divided by them; a file that set any of
+    the cell-valued keys (these two, ``table_width``) and no ``metres_per_cell`` had
+    :data:`FLAT_METRES_PER_CELL`."""
+    if not values.keys() & {"sigma_hit", "lambda_short", "table_width"}:
+        return values
+    out = dict(values)
+    metres_per_cell = convert("metres_per_cell", out.setdefault("metres_per_cell", FLAT_METRES_PER_CELL), 0.0)
+    in_cells = [key for key in ("sigma_hit", "lambda_short") if key in out]
+    if in_cells and not metres_per_cell > 0:
+        raise LocalizerError(
+            f"the flat layout's {' and '.join(in_cells)} are in table cells, which metres_per_cell "
+            f"{metres_per_cell} (the map's resolution, or invalid) leaves unknown here: set metres_per_cell > 0, "
+            "or write them in metres in the beam section (beam: {sigma_hit: ..., lambda_short: ...})"
+        )
+    if "sigma_hit" in out:
+        out["sigma_hit"] = convert("sigma_hit", out["sigma_hit"], 0.0) * metres_per_cell
+    if "lambda_short" in out:
+        out["lambda_short"] = convert("lambda_short", out["lambda_short"], 0.0) / metres_per_cell
+    return out
+
+
 def _default_sections() -> dict[str, Params]:
     return {name: cls() for name, cls in SECTIONS.items()}
 
@@ -189,6 +218,7 @@ class FilterConfig:
         """
         top: dict[str, Any] = {}
         nested: dict[str, dict[str, Any]] = {}
+        flat: dict[str, dict[str, Any]] = {}
         unknown = []
         for key, value in values.items():
             if key in SECTIONS and isinstance(value, dict):
@@ -200,11 +230,15 @@ class FilterConfig:
                     top["motion_model"] = "none"
             elif key in FLAT_KEYS:
                 section, name = FLAT_KEYS[key]
-                nested.setdefault(section, {})[name] = value
+                flat.setdefault(section, {})[name] = value
             else:
                 unknown.append(str(key))
         if unknown:
             raise LocalizerError(f"unknown filter parameter(s): {', '.join(sorted(unknown))}")
+        if "beam" in flat:
+            flat["beam"] = _flat_beam(flat["beam"])
+        for section, values in flat.items():  # a nested value of the same key wins
+            nested[section] = {**values, **nested.get(section, {})}
         sections = {name: SECTIONS[name].from_dict(section, name) for name, section in nested.items()}
         return cls(**top, sections=sections)
 
