@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <tuple>
 #include <utility>
@@ -89,7 +90,9 @@ cluster buckets of a draw of ``high``, ``epsilon`` and ``z``, within [``low``, `
       .def(py::init(&plan_of), py::arg("sampler"), py::kw_only(), py::arg("threshold"), py::arg("cell_xy"),
            py::arg("cell_theta"), py::arg("epsilon"), py::arg("z"), py::arg("low"), py::arg("high"),
            py::arg("keep_modes") = 0, py::arg("mode_particles") = 100, py::arg("wanted") = 0,
-           py::arg("log_floor") = 100.0);
+           py::arg("log_floor") = 100.0)
+      .def_property_readonly("threshold", [](const ResamplePlan& p) { return p.threshold; },
+                             "The ESS share of N below which an update resamples.");
 
   py::class_<FilterCore> core(m, "FilterCore", R"(The particle filter's state and step in C++.
 
@@ -158,11 +161,12 @@ seed : int
            }, py::arg("plan"), py::kw_only(), py::arg("threads") = 0,
            "weigh(), then resample_by(plan) when the ESS falls below plan's threshold * N, in one call. "
            "Returns (weigh()'s answer, whether it resampled).")
-      .def("resample_by", [](FilterCore& c, const ResamplePlan& plan, int threads) {
+      .def("resample_by", [](FilterCore& c, const ResamplePlan& plan, std::optional<std::size_t> count, int threads) {
              py::gil_scoped_release release;
-             return c.resample(plan, threads);
-           }, py::arg("plan"), py::kw_only(), py::arg("threads") = 0,
-           "Resamples by the plan whatever the ESS: its KLD count, then resample(); resample()'s answer.")
+             return count ? c.resample(plan.sampler, *count, plan.kept, plan.cells, threads) : c.resample(plan, threads);
+           }, py::arg("plan"), py::kw_only(), py::arg("count") = py::none(), py::arg("threads") = 0,
+           "Resamples by the plan whatever the ESS: a draw of its KLD count (or of ``count``), topped up by "
+           "its kept modes as resample() does; resample()'s answer.")
       .def("kld_count", [](FilterCore& c, const std::string& sampler, std::size_t draw, double xy, double theta,
                            double epsilon, double z, std::size_t low, std::size_t high, int threads) {
              const Sampler s = sampler_named(sampler);

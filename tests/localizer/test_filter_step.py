@@ -66,6 +66,22 @@ def test_resample_by_resamples_whatever_the_ess():
     assert one.streams == parts.streams and one.size >= count  # the kept modes top the draw up
 
 
+def test_resample_by_a_given_count_is_resample_with_the_plans_modes_and_cells():
+    n, count = 3000, 1234
+    one, parts = loaded(n), loaded(n)
+    one.weigh(threads=1), parts.weigh(threads=1)
+    by = plan("stratified", 0.3, n // 2, 4 * n, n // 2)
+    assert by.threshold == 0.3
+    one.resample_by(by, count=count, threads=1)
+    parts.resample("stratified", count, keep_modes=16, mode_particles=100, wanted=n // 2, cell_xy=CELL_XY,
+                   cell_theta=CELL_THETA, threads=1)
+    np.testing.assert_array_equal(one.particles, parts.particles)
+    np.testing.assert_array_equal(one.weights, parts.weights)
+    assert one.streams == parts.streams and one.size >= count
+    with pytest.raises(ValueError, match="count >= 1"):
+        one.resample_by(by, count=0)
+
+
 def test_a_plan_refuses_what_is_not_one():
     good = dict(threshold=0.5, cell_xy=0.5, cell_theta=0.2, epsilon=0.05, z=2.33, low=10, high=100)
     with pytest.raises(ValueError, match="unknown resampler"):

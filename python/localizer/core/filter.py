@@ -106,11 +106,8 @@ class ParticleFilter:
         self.landmark_model = LandmarkModel(landmarks, cfg.landmarks) if landmarks is not None else None
         resampler(cfg.resampler)  # raises for an unknown one
         res, (cell_xy, cell_theta) = cfg.resampling, cfg.estimate.cells
-        # The resampling's arguments, looked up once (the step is short enough for lookups to show).
-        self._kept = {"keep_modes": res.keep_modes, "mode_particles": res.mode_particles, "wanted": cfg.particles,
-                      "log_floor": res.mode_log_floor, "cell_xy": cell_xy, "cell_theta": cell_theta, "threads": self.threads}
-        self._threshold = res.threshold
-        # An update without augmented MCL resamples inside the core call that weighs (core.update).
+        # How the core resamples, built once (the step is short enough for lookups to show); an update
+        # without augmented MCL resamples inside the core call that weighs (core.update).
         self._plan = rangelib.ResamplePlan(
             cfg.resampler, threshold=res.threshold, cell_xy=cell_xy, cell_theta=cell_theta, epsilon=res.kld_epsilon,
             z=res.kld_z, low=cfg.particles, high=cfg.max_particles, keep_modes=res.keep_modes,
@@ -268,7 +265,7 @@ class ParticleFilter:
             log_mean = self.core.weigh(threads=self.threads)
             if log_mean is not None:
                 self.recovery.observe(log_mean if full_mean is None else full_mean, readings, squash)
-            if should_resample(self.core.ess, self.core.size, self._threshold):
+            if should_resample(self.core.ess, self.core.size, self._plan.threshold):
                 self.resample()
         else:  # the weighing, the decision, KLD-sampling's count and the resampling: one core call
             log_mean, resampled = self.core.update(self._plan, threads=self.threads)
@@ -304,7 +301,7 @@ class ParticleFilter:
             largest = self.particles[self.core.draw(cfg.resampler, cfg.max_particles, threads=self.threads)]
             self.recovery.inject(largest, self.random_poses, self.rng)
             count = kld_count(largest, cfg.estimate.cells, res.kld_epsilon, res.kld_z, cfg.particles, cfg.max_particles)
-        self.core.resample(cfg.resampler, count, **self._kept)
+        self.core.resample_by(self._plan, count=count, threads=self.threads)
         particles = np.array(self.particles)
         replaced = self.recovery.inject(particles, self.random_poses, self.rng)
         if replaced.size:  # a random particle weighs as much as an average one
