@@ -276,8 +276,8 @@ class LikelihoodField::PoseFrame {
 
   /// The order to weigh poses in: as given (empty) unless they span over 512 x 512 cells (over
   /// half a MiB of levels, a small L2, missed in a random order), then by 32-cell tiles.
-  auto order(const double* poses, std::size_t n, int wb, int hb, int threads) const {
-    return tile_order(n, wb, hb, 32.0, 512.0 * 512.0, threads, [&](auto i, double& x, double& y) {
+  auto order(const double* poses, std::size_t n, int wb, int hb) const {
+    return tile_order(n, wb, hb, 32.0, 512.0 * 512.0, [&](auto i, double& x, double& y) {
       const double* p = poses + 3 * i;
       x = (t_.x() + (ax_.x() * p[0] + ay_.x() * p[1])) + bias_x_;
       y = (t_.y() + (ax_.y() * p[0] + ay_.y() * p[1])) + bias_y_;
@@ -323,7 +323,7 @@ void LikelihoodField::weigh(const double* poses, std::size_t n, const std::vecto
   const PoseFrame frame(*grid_, params.laser_pose, col0_, row0_);
   const std::size_t k = ex.size();
   const double base = double(k) * logs->lo;
-  const std::vector<std::uint32_t> order = frame.order(poses, n, wb_, hb_, threads);
+  const std::vector<std::uint32_t> order = frame.order(poses, n, wb_, hb_);
   parallel_for_blocks(n, LaserBlock::kSize, threads, [&](std::size_t b, std::size_t e) {
     LaserBlock block;
     alignas(64) std::uint32_t acc[LaserBlock::kSize];
@@ -379,7 +379,7 @@ void LikelihoodField::count_hits(const double* poses, std::size_t n,
   const PoseFrame frame(*grid_, laser, col0_, row0_);
   std::mutex merge;
   std::fill(hits, hits + k, 0u);
-  const std::vector<std::uint32_t> order = frame.order(poses, n, wb_, hb_, threads);
+  const std::vector<std::uint32_t> order = frame.order(poses, n, wb_, hb_);
   parallel_for_blocks(n, LaserBlock::kSize, threads, [&](std::size_t b, std::size_t e) {
     // A chunk's own counters, added in under the lock: integer sums, so the order of the
     // merges does not matter.

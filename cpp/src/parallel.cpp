@@ -93,9 +93,13 @@ bool spin_until(Done&& done, int micros) {
 }
 
 /// Worker threads kept between calls: starting and joining a thread per call cost ~60 us, a
-/// tenth of a 1000 x 100 sensor-model call, and waking a sleeping one ~15 us. So, as OpenMP
-/// runtimes do, a worker spins a little (kSpinMicros) after a job before it sleeps, and the
-/// caller spins a little waiting for the workers. A worker joins a job when it wakes; once the
+/// tenth of a 1000 x 100 sensor-model call, and waking a sleeping one takes from ~15 us to, on
+/// a virtual machine whose idle core has to be woken too, longer than a 0.3 ms call. So, as
+/// OpenMP runtimes do, a worker spins (kSpinMicros, yielding between rounds) after a job before
+/// it sleeps, long enough to span the Python work between a filter step's calls and between
+/// steps (a 10,000 x 60 likelihood field call on two threads after 0.2-0.5 ms of other work:
+/// 0.25 ms with this spin, 0.29 with one of 50 us), and the caller spins as long waiting for
+/// the workers. A worker joins a job when it wakes; once the
 /// caller has run out of chunks it closes the job, and waits only for the workers that joined:
 /// one that wakes late (a busy machine, a call shorter than a wake-up) costs the call nothing.
 /// Joining and closing are two sequentially consistent atomics each side (a worker counts
@@ -128,7 +132,7 @@ class Pool {
   }
 
  private:
-  static constexpr int kSpinMicros = 50;
+  static constexpr int kSpinMicros = 1000;
 
   void serve() {
     in_worker = true;

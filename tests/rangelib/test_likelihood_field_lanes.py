@@ -170,10 +170,9 @@ def over_the_grid(grid, rng, n):
 
 
 @pytest.mark.parametrize("n", [2, 3, 5, 63, 64, 65, 255, 256, 257, 511, 512, 513, 1025])
-def test_the_tile_order_sorted_on_any_thread_count_weighs_every_pose_once(big_room, n):
-    """The tile order's keys, counts and scatter run in one contiguous part of the poses per
-    thread, and each thread weighs a share of the blocks first: for cloud sizes around the
-    parts', the blocks' and the sample's boundaries, and fewer poses than threads, every pose
+def test_the_tile_order_weighs_every_pose_once_on_any_thread_count(big_room, n):
+    """Each thread weighs a share of the blocks of the tile order first: for cloud sizes around
+    the blocks' and the sample's boundaries, and fewer poses than threads, every pose
     must be written once with its own weight (a pose never written would keep the sentinel, one
     written twice would push another out), the same bits on 1 to 4 threads, and within the
     quantization bound of the model at the distances `distance` reports."""

@@ -11,8 +11,6 @@
 #include <utility>
 #include <vector>
 
-#include "rangelib/parallel.hpp"
-
 namespace rangelib {
 
 /// The indices 0 .. n-1 of points (gx, gy) = cell(i) (grid cells, any values, NaN too) by
@@ -21,12 +19,11 @@ namespace rangelib {
 /// consecutive tiles touch, and within a tile in index order (a stable counting sort). Empty
 /// (keep the given order) when n is below 2 or not below 2^32, or when the points, sampled, span
 /// a box of at most `min_cells` cells: a cloud that tight gains nothing from the order.
-/// The keys, counts and scatter run on `threads` threads (as parallel_for; `cell` is called
-/// from them), one contiguous part of the points each: the counts are merged tile by tile, part
-/// by part, so the order is the same on any number of threads.
+/// On the calling thread: split between two, the sort of 10,000 or 100,000 points took longer
+/// than on one (its passes are short, and the threads shared the lines of the keys and order).
 template <class Cell>
 std::vector<std::uint32_t> tile_order(std::size_t n, double w, double h, double side,
-                                      double min_cells, int threads, Cell&& cell) {
+                                      double min_cells, Cell&& cell) {
   std::vector<std::uint32_t> order;
   if (n < 2 || n > std::numeric_limits<std::uint32_t>::max()) return order;
   // The bounding box of every (n / 256)-th point, at most 511 (a NaN compares false).
@@ -47,40 +44,25 @@ std::vector<std::uint32_t> tile_order(std::size_t n, double w, double h, double 
     return std::size_t(std::min(std::max(std::ceil(v), 1.0), double(most)));
   };
   const std::size_t tw = tiles(w / t, n), th = tiles(h / t, n / tw), nt = tw * th;
-  const std::size_t parts = thread_count(threads, n);
-  const auto first = [&](std::size_t part) { return part * n / parts; };
-  std::vector<std::uint32_t> key(n), next(parts * nt, 0);  // next: part p's counts at p * nt
+  std::vector<std::uint32_t> key(n), next(nt, 0);  // next: the counts, then each tile's next slot
   const double inv = 1.0 / t, last_col = double(tw - 1), last_row = double(th - 1);
   const std::uint32_t width = std::uint32_t(tw);
-  parallel_for(parts, threads, [&](std::size_t p0, std::size_t p1) {
-    for (std::size_t p = p0; p < p1; ++p) {
-      for (std::size_t i = first(p); i < first(p + 1); ++i) {  // no branches: it vectorizes
-        double gx, gy;
-        cell(i, gx, gy);
-        // Clamped as doubles (NaN to 0: max returns its first argument then), so that the
-        // conversions are defined.
-        const double cx = std::min(last_col, std::max(0.0, gx * inv));
-        const double cy = std::min(last_row, std::max(0.0, gy * inv));
-        const std::uint32_t col = std::uint32_t(int(cx)), row = std::uint32_t(int(cy));
-        const std::uint32_t odd = row & 1u;  // this row right to left
-        key[i] = row * width + col + odd * (width - 1u - 2u * col);
-      }
-      std::uint32_t* count = next.data() + p * nt;
-      for (std::size_t i = first(p); i < first(p + 1); ++i) ++count[key[i]];
-    }
-  });
-  // Each part's first slot in each tile: tile by tile, and within a tile part by part.
-  std::uint32_t at = 0;
-  for (std::size_t k = 0; k < nt; ++k)
-    for (std::size_t p = 0; p < parts; ++p) at += std::exchange(next[p * nt + k], at);
+  for (std::size_t i = 0; i < n; ++i) {  // no branches: it vectorizes
+    double gx, gy;
+    cell(i, gx, gy);
+    // Clamped as doubles (NaN to 0: max returns its first argument then), so that the
+    // conversions are defined.
+    const double cx = std::min(last_col, std::max(0.0, gx * inv));
+    const double cy = std::min(last_row, std::max(0.0, gy * inv));
+    const std::uint32_t col = std::uint32_t(int(cx)), row = std::uint32_t(int(cy));
+    const std::uint32_t odd = row & 1u;  // this row right to left
+    key[i] = row * width + col + odd * (width - 1u - 2u * col);
+  }
+  for (std::size_t i = 0; i < n; ++i) ++next[key[i]];
+  std::uint32_t at = 0;  // each tile's first slot
+  for (std::uint32_t& slot : next) at += std::exchange(slot, at);
   order.resize(n);
-  parallel_for(parts, threads, [&](std::size_t p0, std::size_t p1) {
-    for (std::size_t p = p0; p < p1; ++p) {
-      std::uint32_t* slot = next.data() + p * nt;
-      for (std::size_t i = first(p); i < first(p + 1); ++i)
-        order[slot[key[i]]++] = std::uint32_t(i);
-    }
-  });
+  for (std::size_t i = 0; i < n; ++i) order[next[key[i]]++] = std::uint32_t(i);
   return order;
 }
 
