@@ -99,9 +99,9 @@ bool spin_until(Done&& done, int micros) {
 /// it sleeps, long enough to span the Python work between a filter step's calls and between
 /// steps (a 10,000 x 60 likelihood field call on two threads after 0.2-0.5 ms of other work:
 /// 0.25 ms with this spin, 0.29 with one of 50 us), and the caller spins as long waiting for
-/// the workers. A worker joins a job when it wakes; once the
-/// caller has run out of chunks it closes the job, and waits only for the workers that joined:
-/// one that wakes late (a busy machine, a call shorter than a wake-up) costs the call nothing.
+/// the workers. A worker joins a job when it wakes; once the caller has run out of chunks it
+/// closes the job, and waits only for the workers that joined: one that wakes late (a busy
+/// machine, a call shorter than a wake-up) costs the call nothing.
 /// Joining and closing are two sequentially consistent atomics each side (a worker counts
 /// itself active, then reads the job; the caller clears the job, then reads the count), so
 /// the caller never takes the mutex that a waking worker holds. One job at a time: its caller

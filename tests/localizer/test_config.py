@@ -89,6 +89,9 @@ def test_the_flat_layouts_beam_cells_become_metres_at_its_metres_per_cell():
     # A nested value is already in metres, and wins over a flat one.
     mixed = FilterConfig.from_dict({"sigma_hit": 5, "beam": {"sigma_hit": 0.3}})
     assert mixed.beam.sigma_hit == 0.3 and mixed.beam.metres_per_cell == 0.2
+    # Flat cells in the table cells the file ends up with: the beam section's.
+    mixed = FilterConfig.from_dict({"sigma_hit": 5, "beam": {"metres_per_cell": 0.05}})
+    assert mixed.beam.sigma_hit == pytest.approx(0.25) and mixed.beam.metres_per_cell == 0.05
     assert FilterConfig.from_dict({"metres_per_cell": 0.0}).beam.metres_per_cell == 0.0  # nothing in cells
     with pytest.raises(LocalizerError, match="sigma_hit are in table cells.*metres_per_cell 0.0"):
         FilterConfig.from_dict({"sigma_hit": 5, "metres_per_cell": 0})

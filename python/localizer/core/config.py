@@ -120,15 +120,16 @@ FLAT_KEYS: dict[str, tuple[str, str]] = {
 FLAT_METRES_PER_CELL = 0.2
 
 
-def _flat_beam(values: dict[str, Any]) -> dict[str, Any]:
+def _flat_beam(values: dict[str, Any], nested: Mapping[str, Any]) -> dict[str, Any]:
     """The flat layout's beam keys in the beam section's units: ``sigma_hit`` in table cells
-    times the metres per cell, ``lambda_short`` per cell divided by them; a file that set any of
-    the cell-valued keys (these two, ``table_width``) and no ``metres_per_cell`` had
-    :data:`FLAT_METRES_PER_CELL`."""
+    times the metres per cell (the beam section's ``nested`` value, else the flat one), and
+    ``lambda_short`` per cell divided by them; a file that set any of the cell-valued keys (these
+    two, ``table_width``) and no ``metres_per_cell`` had :data:`FLAT_METRES_PER_CELL`."""
     if not values.keys() & {"sigma_hit", "lambda_short", "table_width"}:
         return values
     out = dict(values)
-    metres_per_cell = convert("metres_per_cell", out.setdefault("metres_per_cell", FLAT_METRES_PER_CELL), 0.0)
+    out.setdefault("metres_per_cell", FLAT_METRES_PER_CELL)
+    metres_per_cell = convert("metres_per_cell", nested.get("metres_per_cell", out["metres_per_cell"]), 0.0)
     in_cells = [key for key in ("sigma_hit", "lambda_short") if key in out]
     if in_cells and not metres_per_cell > 0:
         raise LocalizerError(
@@ -236,7 +237,7 @@ class FilterConfig:
         if unknown:
             raise LocalizerError(f"unknown filter parameter(s): {', '.join(sorted(unknown))}")
         if "beam" in flat:
-            flat["beam"] = _flat_beam(flat["beam"])
+            flat["beam"] = _flat_beam(flat["beam"], nested.get("beam", {}))
         for section, values in flat.items():  # a nested value of the same key wins
             nested[section] = {**values, **nested.get(section, {})}
         sections = {name: SECTIONS[name].from_dict(section, name) for name, section in nested.items()}
