@@ -171,6 +171,8 @@ std::size_t Clusters::label(const double* poses, std::size_t n, const ClusterCel
           if (a != c) parent_[std::max(a, c)] = std::min(a, c);
         }
   }
+  // Each root's cluster in order of first appearance, then parent_ holds each bucket's
+  // cluster: one lookup a particle.
   cluster_of_root_.assign(m, std::numeric_limits<std::uint32_t>::max());
   std::uint32_t clusters = 0;
   for (std::size_t b = 0; b < m; ++b) {
@@ -178,8 +180,9 @@ std::size_t Clusters::label(const double* poses, std::size_t n, const ClusterCel
     if (cluster_of_root_[r] == std::numeric_limits<std::uint32_t>::max()) cluster_of_root_[r] = clusters++;
     parent_[b] = r;
   }
+  for (std::size_t b = 0; b < m; ++b) parent_[b] = cluster_of_root_[parent_[b]];
   labels_.resize(n);
-  for (std::size_t p = 0; p < n; ++p) labels_[p] = cluster_of_root_[parent_[bucket_of_[p]]];
+  for (std::size_t p = 0; p < n; ++p) labels_[p] = parent_[bucket_of_[p]];
   return clusters;
 }
 

@@ -86,12 +86,10 @@ void systematic_below(const std::vector<double>& c, std::size_t n, double u,
 
 /// Counts per particle from below (positions past the last interval, by rounding, go to it).
 void counts_from_below(const std::vector<std::uint64_t>& below, std::size_t n, std::uint32_t* counts) {
-  std::uint64_t previous = 0;
-  for (std::size_t j = 0; j < below.size(); ++j) {
-    counts[j] = std::uint32_t(below[j] - previous);
-    previous = below[j];
-  }
-  counts[below.size() - 1] += std::uint32_t(n - previous);
+  const std::size_t m = below.size();
+  counts[0] = std::uint32_t(below[0]);
+  for (std::size_t j = 1; j < m; ++j) counts[j] = std::uint32_t(below[j] - below[j - 1]);  // vectorizes
+  counts[m - 1] += std::uint32_t(n - below[m - 1]);
 }
 
 }  // namespace
