@@ -63,10 +63,11 @@ std::size_t FilterCore::kld_count(Sampler s, std::size_t draw, const ClusterCell
   draw_counts(s, weights_->data(), n_, draw, seed_, next_stream(), counts_.data(), scratch_, threads);
   label(cells, threads);
   const std::vector<std::uint32_t>& bucket_of = clusters_.bucket_of();
-  // Each bucket's draws summed, then the buckets with any counted: a branch per particle on
-  // whether it was drawn mispredicted.
+  // Each bucket's draws summed, then the buckets with any counted (a test per particle of
+  // whether it was drawn mispredicted).
   drawn_.assign(clusters_.buckets(), 0);
-  add_in_runs(n_, [&](std::size_t i) { return bucket_of[i]; }, [&](std::size_t i) { return counts_[i]; }, drawn_);
+  add_in_runs(n_, [&](std::size_t i) { return bucket_of[i]; },
+              [&](std::size_t i) { return counts_[i]; }, drawn_);
   std::size_t bins = 0;
   for (const std::uint32_t d : drawn_) bins += d != 0;
   return kld_particles(bins, epsilon, z, low, high);
