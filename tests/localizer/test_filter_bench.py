@@ -28,6 +28,7 @@ def test_bench_prints_a_row_per_configuration(capsys):
         # the printed times' rounding intervals allow.
         assert 1e3 / (step_ms + 0.005) - 0.05 <= hz <= 1e3 / (step_ms - 0.005) + 0.05
         assert (step_ms - 0.005) / (kernel_ms + 0.005) - 0.005 <= ratio <= (step_ms + 0.005) / (kernel_ms - 0.005) + 0.005
+        assert 0 < float(r[8])  # the prediction alone, a part of the step
 
 
 def test_the_module_runs_with_its_default_map_and_methods():

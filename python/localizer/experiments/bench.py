@@ -2,8 +2,10 @@
 
 ``python -m localizer.experiments.bench [--map MAP] [--particles 1000 10000 100000] [--beams 60]
 [--methods rm cddt] [--threads 1 2] [--repeats 7] [--theta-bins B] [--cpu-clock] [--peer DEST]``
-prints a table of medians: the step, its sensor kernel alone, their ratio, the estimate, and
-with ``--peer`` the range_libc peer's step timed right after each of ours. The scan is
+prints a table of medians: the step, its sensor kernel alone, their ratio, the estimate, the
+prediction alone (so that the step less its kernel and its prediction is the update's core call:
+weighing, KLD-sampling's count and the resampling), and with ``--peer`` the range_libc peer's
+step timed right after each of ours. The scan is
 cast exactly (Bresenham) from a pose in the map; the particles are a tracking cloud around it
 (``--init pose``, the filter's default Gaussian) or uniform over free space (``--init global``).
 """
@@ -53,7 +55,8 @@ def bench_step(
     clock: Callable[[], float] = time.perf_counter,
 ) -> dict[str, float]:
     """Median seconds of a full step (predict, update, resample), of its sensor kernel alone
-    (on the same particles, into the same scratch), and of ``estimate()``."""
+    (on the same particles, into the same scratch), of its prediction alone, and of
+    ``estimate()``."""
     config = config.updated({"resampling.threshold": 1.0})  # resample on every step
     pf = ParticleFilter(map_, config, range_max=max_range, caster=caster)
     scan = rangelib.Bresenham(map_.grid, max_range).calc_range_repeat_angles(compose(pose, LASER_POSE)[None], SCAN_ANGLES)[0]
@@ -79,20 +82,21 @@ def bench_step(
     def kernel() -> None:  # into the core's scratch, as the step's
         pf.sensor_model.log_weights(pf.particles, observed, angles, LASER_POSE, out=pf.core.log_likelihoods())
 
-    # The step and its kernel alone in turns, so that both see the same machine (its load, what
-    # a process run between rows left in the caches); after one warm-up pair, medians.
-    step_times, kernel_times = [], []
+    def predict() -> None:
+        pf.predict(delta)
+
+    # The step and its parts alone in turns, so that all see the same machine (its load, what a
+    # process run between rows left in the caches); after one warm-up round, medians.
+    times: dict[str, list[float]] = {"kernel": [], "step": [], "predict": []}
     for i in range(repeats + 1):
-        for fn, times in ((kernel, kernel_times), (step, step_times)):
+        for name, fn in (("kernel", kernel), ("step", step), ("predict", predict)):
             reset()
             start_time = clock()
             fn()
             if i:
-                times.append(clock() - start_time)
-    step_s, kernel_s = float(np.median(step_times)), float(np.median(kernel_times))
+                times[name].append(clock() - start_time)
     reset()
-    estimate_s = median_time(pf.estimate, repeats, clock)
-    return {"step": step_s, "kernel": kernel_s, "estimate": estimate_s}
+    return {**{name: float(np.median(t)) for name, t in times.items()}, "estimate": median_time(pf.estimate, repeats, clock)}
 
 
 def peer_step(rangelibc: str, map_png: str, particles: int, beams: int, bins: int, max_range_px: int, repeats: int) -> float:
@@ -141,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         label = method or args.sensor_model
         print(f"{label}: built in {time.perf_counter() - start:.2f} s")
         print(f"{'method':>16} {'threads':>7} {'N':>8} {'step ms':>9} {'Hz':>8} {'kernel ms':>10} {'step/kernel':>11} "
-              f"{'estimate ms':>12}" + (f" {'peer ms':>8} {'vs peer':>8}" if args.peer else ""))
+              f"{'estimate ms':>12} {'predict ms':>11}" + (f" {'peer ms':>8} {'vs peer':>8}" if args.peer else ""))
         for threads in args.threads:
             for n in args.particles:
                 config = FilterConfig(particles=n, sensor_model=args.sensor_model).updated(
@@ -150,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 t = bench_step(map_, config, caster, args.max_range, pose, args.init, args.repeats, clock)
                 line = (f"{label:>16} {threads:>7} {n:>8} {1e3 * t['step']:>9.2f} {1 / t['step']:>8.1f} "
-                        f"{1e3 * t['kernel']:>10.2f} {t['step'] / t['kernel']:>11.2f} {1e3 * t['estimate']:>12.2f}")
+                        f"{1e3 * t['kernel']:>10.2f} {t['step'] / t['kernel']:>11.2f} {1e3 * t['estimate']:>12.2f} "
+                        f"{1e3 * t['predict']:>11.3f}")
                 if args.peer:
                     peer = peer_step(args.peer, args.peer_map, n, args.beams, args.theta_bins or 108,
                                      int(round(args.max_range / map_.resolution)), max(args.repeats, 7))
