@@ -4,10 +4,14 @@ eval_sensor_model is written once in beam_sensor_model.hpp; this checks that it 
 correctly with every method (the approximate ones included) on random poses, scans and tables.
 """
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
 import rangelib
+from localizer.sim.demo_map import FloorPlan, build_demo_map
 
 from shared_data import CDDT_MAPS, image_grid, random_poses
 
@@ -84,3 +88,40 @@ def test_ranges_on_half_cells_round_up_and_clip_to_the_table(method):
     assert not np.allclose(got, np.log(table[z[None, :], half_even]).sum(axis=1))
     angles[2] = np.nan
     assert np.isnan(caster.eval_sensor_model(poses, angles, observed, table, metres_per_cell=0.25)).all()
+
+
+def test_the_fused_kernel_gives_the_bits_of_its_definition_on_a_generated_floor(caster_of):
+    """Another map, laser and table than the shared data's: a procedural floor at 10 cm, a
+    360-degree laser of 541 beams, tables of 61-1001 cells of 0.03-0.5 m. Every weight, on one
+    thread and two, is the sum in beam order of the logs at the cells std::round gives (round half
+    up) of the casters' own double ranges times 1 / metres_per_cell, each log the C library's (as
+    the kernel takes it): the same bits, a NaN pose NaN."""
+    grid = build_demo_map(seed=3, plan=dataclasses.replace(FloorPlan(), resolution=0.1)).grid
+    caster = caster_of(grid, 30.0, 90)
+    rng = np.random.default_rng(11)
+    angles = np.linspace(-np.pi, np.pi, 541, endpoint=False)
+    free = np.argwhere(~np.asarray(grid.occupied))[rng.integers(0, int((~np.asarray(grid.occupied)).sum()), 300)]
+    poses = np.c_[grid.cell_to_world(free[:, ::-1] + rng.uniform(0, 1, (300, 2))), rng.uniform(-np.pi, np.pi, 300)]
+    poses[5] = np.nan
+
+    def half_up(x):
+        whole = np.trunc(x)
+        return whole + (x - whole >= 0.5)
+
+    for t, mpc in ((301, 0.1), (61, 0.5), (1001, 0.03)):
+        table = rng.uniform(0.01, 1.0, (t, t))
+        observed = rng.uniform(0.0, 35.0, 541)
+        observed[rng.random(541) < 0.05] = np.nan  # skipped beams
+        keep = np.isfinite(observed)
+        ranges = caster.calc_range_repeat_angles(poses, angles[keep], out=np.empty((len(poses), keep.sum())))
+        d = np.minimum(half_up(ranges * (1.0 / mpc)), t - 1)
+        z = np.minimum(half_up(observed[keep] / mpc), t - 1).astype(int)
+        cells = np.where(np.isfinite(d), d, 0).astype(int)
+        logs = {int(row): np.array([math.log(v) for v in table[row]]) for row in np.unique(z)}
+        want = np.zeros(len(poses))
+        for j in range(len(z)):  # beam by beam: each pose's sum in beam order
+            want = want + logs[int(z[j])][cells[:, j]]
+        want[~np.isfinite(d).all(axis=1)] = np.nan
+        for threads in (1, 2):
+            got = caster.eval_sensor_model(poses, angles, observed, table, metres_per_cell=mpc, log=True, threads=threads)
+            np.testing.assert_array_equal(got, want)
