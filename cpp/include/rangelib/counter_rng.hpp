@@ -8,6 +8,10 @@
 #include <cstdint>
 #include <cstring>
 
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
 namespace rangelib {
 
 /// Philox4x32-10 (Salmon, Moraes, Dror, Shaw 2011, "Parallel random numbers: as easy as 1, 2,
@@ -67,35 +71,82 @@ inline double log_unit(double u) {
   return double(e) * 0.6931471805599453 + 2.0 * s * series;
 }
 
-/// The blocks (seed, stream, first + i) of philox4x32 for i < m, word j of block i into
-/// words[j][i]: the same bits, with the rounds over arrays of counters so that the compiler
-/// vectorizes them (a 32 x 32 -> 64-bit multiply per lane).
-inline void philox4x32_batch(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
-                             std::size_t m, std::uint32_t* const words[4]) {
-  std::uint32_t* __restrict c0 = words[0];
-  std::uint32_t* __restrict c1 = words[1];
-  std::uint32_t* __restrict c2 = words[2];
-  std::uint32_t* __restrict c3 = words[3];
-  for (std::size_t i = 0; i < m; ++i) {
-    c0[i] = std::uint32_t(first + i);
-    c1[i] = std::uint32_t((first + i) >> 32);
-    c2[i] = std::uint32_t(stream);
-    c3[i] = std::uint32_t(stream >> 32);
-  }
+#if defined(__AVX2__)
+/// Blocks first + i, ..., first + i + L - 1 of philox4x32 into words[j][i...], in the L 64-bit
+/// lanes of V (L = 4 in __m256i, 8 in __m512i). A 32 x 32 -> 64-bit multiply is one instruction
+/// here (vpmuludq, of each lane's low half) where the compiler's vectorized loop widens and
+/// multiplies in 64 bits. The lanes keep their high halves unmasked: every operation's low half
+/// depends only on low halves, and a product is exact.
+template <class V, int L, class Ops>
+inline void philox4x32_lanes(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
+                             std::uint32_t* const words[4], std::size_t i) {
+  V c0 = Ops::add(Ops::set1(first + i), Ops::lane_index());
+  V c1 = Ops::srl32(c0);
+  V c2 = Ops::set1(stream), c3 = Ops::set1(stream >> 32);
+  const V m0 = Ops::set1(0xD2511F53u), m1 = Ops::set1(0xCD9E8D57u);
   std::uint32_t k0 = std::uint32_t(seed), k1 = std::uint32_t(seed >> 32);
   for (int round = 0; round < 10; ++round) {
-    for (std::size_t i = 0; i < m; ++i) {
-      const std::uint64_t p0 = std::uint64_t(0xD2511F53u) * c0[i];
-      const std::uint64_t p1 = std::uint64_t(0xCD9E8D57u) * c2[i];
-      const std::uint32_t n0 = std::uint32_t(p1 >> 32) ^ c1[i] ^ k0;
-      const std::uint32_t n2 = std::uint32_t(p0 >> 32) ^ c3[i] ^ k1;
-      c1[i] = std::uint32_t(p1);
-      c3[i] = std::uint32_t(p0);
-      c0[i] = n0;
-      c2[i] = n2;
-    }
+    const V p0 = Ops::mul32(c0, m0), p1 = Ops::mul32(c2, m1);
+    c0 = Ops::xor3(Ops::srl32(p1), c1, Ops::set1(k0));
+    c2 = Ops::xor3(Ops::srl32(p0), c3, Ops::set1(k1));
+    c1 = p1;
+    c3 = p0;
     k0 += 0x9E3779B9u;
     k1 += 0xBB67AE85u;
+  }
+  Ops::store_low_halves(words[0] + i, c0);
+  Ops::store_low_halves(words[1] + i, c1);
+  Ops::store_low_halves(words[2] + i, c2);
+  Ops::store_low_halves(words[3] + i, c3);
+}
+
+struct PhiloxAvx2 {
+  static __m256i set1(std::uint64_t v) { return _mm256_set1_epi64x(std::int64_t(v)); }
+  static __m256i lane_index() { return _mm256_setr_epi64x(0, 1, 2, 3); }
+  static __m256i add(__m256i a, __m256i b) { return _mm256_add_epi64(a, b); }
+  static __m256i srl32(__m256i a) { return _mm256_srli_epi64(a, 32); }
+  static __m256i mul32(__m256i a, __m256i b) { return _mm256_mul_epu32(a, b); }
+  static __m256i xor3(__m256i a, __m256i b, __m256i c) {
+    return _mm256_xor_si256(_mm256_xor_si256(a, b), c);
+  }
+  static void store_low_halves(std::uint32_t* out, __m256i a) {
+    const __m256i packed = _mm256_permutevar8x32_epi32(a, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm256_castsi256_si128(packed));
+  }
+};
+#endif
+
+#if defined(__AVX512F__)
+struct PhiloxAvx512 {
+  static __m512i set1(std::uint64_t v) { return _mm512_set1_epi64(std::int64_t(v)); }
+  static __m512i lane_index() { return _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7); }
+  static __m512i add(__m512i a, __m512i b) { return _mm512_add_epi64(a, b); }
+  // The zero-masked forms: GCC 12 warns of the plain ones' undefined pass-through operand.
+  static __m512i srl32(__m512i a) { return _mm512_maskz_srli_epi64(0xFF, a, 32); }
+  static __m512i mul32(__m512i a, __m512i b) { return _mm512_maskz_mul_epu32(0xFF, a, b); }
+  static __m512i xor3(__m512i a, __m512i b, __m512i c) {
+    return _mm512_ternarylogic_epi64(a, b, c, 0x96);
+  }
+  static void store_low_halves(std::uint32_t* out, __m512i a) {
+    _mm512_mask_cvtepi64_storeu_epi32(out, 0xFF, a);
+  }
+};
+#endif
+
+/// The blocks (seed, stream, first + i) of philox4x32 for i < m, word j of block i into
+/// words[j][i]: the same bits, several blocks at once in vector lanes where the build has
+/// them (AVX-512 or AVX2), the rest one at a time.
+inline void philox4x32_batch(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
+                             std::size_t m, std::uint32_t* const words[4]) {
+  std::size_t i = 0;
+#if defined(__AVX512F__)
+  for (; i + 8 <= m; i += 8) philox4x32_lanes<__m512i, 8, PhiloxAvx512>(seed, stream, first, words, i);
+#elif defined(__AVX2__)
+  for (; i + 4 <= m; i += 4) philox4x32_lanes<__m256i, 4, PhiloxAvx2>(seed, stream, first, words, i);
+#endif
+  for (; i < m; ++i) {
+    const auto w = philox4x32(seed, stream, first + i);
+    for (int j = 0; j < 4; ++j) words[j][i] = w[std::size_t(j)];
   }
 }
 
