@@ -59,9 +59,17 @@ std::size_t FilterCore::kld_count(Sampler s, std::size_t draw, const ClusterCell
                                   int threads) {
   check_threads(threads);
   if (n_ == 0) throw std::invalid_argument("the filter has no particles");
+  draw_counts_of(s, draw, threads);
+  label(cells, threads);
+  return kld_of_counts(epsilon, z, low, high);
+}
+
+void FilterCore::draw_counts_of(Sampler s, std::size_t draw, int threads) {
   counts_.resize(n_);
   draw_counts(s, weights_->data(), n_, draw, seed_, next_stream(), counts_.data(), scratch_, threads);
-  label(cells, threads);
+}
+
+std::size_t FilterCore::kld_of_counts(double epsilon, double z, std::size_t low, std::size_t high) {
   const std::vector<std::uint32_t>& bucket_of = clusters_.bucket_of();
   // Each bucket's draws summed, then the buckets with any counted (a test per particle of
   // whether it was drawn mispredicted).
@@ -182,10 +190,32 @@ bool FilterCore::resample(const ResamplePlan& plan, int threads) {
 }
 
 UpdateResult FilterCore::update(const ResamplePlan& plan, int threads) {
+  check_threads(threads);
   UpdateResult r;
-  r.finite = weigh(&r.log_mean, threads);
-  r.resampled = ess_ < plan.threshold * double(n_);
-  if (r.resampled) resample(plan, threads);
+  const bool counted = plan.high > plan.low;  // a count's draw leaves the weights cumulated
+  const auto weigh_and_draw = [&](int t) {
+    r.finite = weigh(&r.log_mean, t);
+    r.resampled = ess_ < plan.threshold * double(n_);
+    if (r.resampled && counted) draw_counts_of(plan.sampler, plan.high, t);
+  };
+  // The clusters a count or the kept modes need depend on the particles alone. On two threads
+  // they are found on one while the other weighs and draws the count's sample: split in two,
+  // each of these short passes gained little (a 10,000-particle update took as long on two
+  // threads as on one). On more threads the passes split further, and stay in turn.
+  const bool clusters = plan.threshold > 0 && (counted || plan.kept.modes > 0);
+  if (clusters && thread_count(threads, n_) == 2 && threads_for(n_, 2) == 2) {
+    parallel_for(2, 2, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t task = begin; task < end; ++task)
+        task == 0 ? weigh_and_draw(1) : void(label(plan.cells, 1));
+    });
+  } else {
+    weigh_and_draw(threads);
+  }
+  if (r.resampled) {
+    if (counted) label(plan.cells, threads);  // found above, unless no second thread did
+    const std::size_t count = counted ? kld_of_counts(plan.epsilon, plan.z, plan.low, plan.high) : n_;
+    resample(plan.sampler, count, plan.kept, plan.cells, threads, counted);
+  }
   return r;
 }
 

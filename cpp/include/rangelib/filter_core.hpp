@@ -142,7 +142,8 @@ class FilterCore {
   /// resample. Returns resample()'s answer.
   bool resample(const ResamplePlan& plan, int threads);
   /// weigh(), then resample(plan) when the ESS falls below plan.threshold * n: an update's
-  /// work after its sensor kernel in one call.
+  /// work after its sensor kernel in one call, the same results as those calls in turn. On two
+  /// threads the particles' clusters are found beside the weighing.
   UpdateResult update(const ResamplePlan& plan, int threads);
   /// A draw of `count` indices (into out) by sampler s, state unchanged.
   void draw_indices(Sampler s, std::size_t count, std::uint32_t* out, int threads);
@@ -164,6 +165,10 @@ class FilterCore {
   void set_uniform_weights();
   /// Clusters of the particles as they are (cached until they change); returns how many.
   std::size_t label(const ClusterCells& cells, int threads);
+  /// kld_count's parts: the draw's counts per particle (the next stream), then, with the
+  /// particles labelled, KLD-sampling's count of the buckets they fill.
+  void draw_counts_of(Sampler s, std::size_t draw, int threads);
+  std::size_t kld_of_counts(double epsilon, double z, std::size_t low, std::size_t high);
   /// resample(), `cumulated` as draw() takes it.
   bool resample(Sampler s, std::size_t count, const KeptModes& kept, const ClusterCells& cells,
                 int threads, bool cumulated);
