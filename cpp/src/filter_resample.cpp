@@ -71,13 +71,21 @@ void FilterCore::draw_counts_of(Sampler s, std::size_t draw, int threads) {
 
 std::size_t FilterCore::kld_of_counts(double epsilon, double z, std::size_t low, std::size_t high) {
   const std::vector<std::uint32_t>& bucket_of = clusters_.bucket_of();
-  // Each bucket's draws summed, then the buckets with any counted (a test per particle of
-  // whether it was drawn mispredicted).
-  drawn_.assign(clusters_.buckets(), 0);
-  add_in_runs(n_, [&](std::size_t i) { return bucket_of[i]; },
-              [&](std::size_t i) { return counts_[i]; }, drawn_);
-  std::size_t bins = 0;
-  for (const std::uint32_t d : drawn_) bins += d != 0;
+  const std::size_t buckets = clusters_.buckets();
+  // The buckets the draw fills: a mark in each drawn particle's, in a spare slot for the others.
+  // Stores alone, so that no particle waits on the one before: a sum per bucket did whenever
+  // neighbours shared a bucket, and a sum per run of one (or a test of whether drawn) mispredicted
+  // once the motion noise had spread resampled copies over neighbouring buckets.
+  filled_.assign(buckets + 1, 0);
+  const std::uint32_t* drawn = counts_.data();
+  const std::uint32_t* bucket = bucket_of.data();
+  std::uint8_t* filled = filled_.data();
+  const std::uint32_t spare = std::uint32_t(buckets);
+  for (std::size_t i = 0, n = n_; i < n; ++i) {  // a select by mask: the compiler made ?: a branch
+    const std::uint32_t mask = 0u - std::uint32_t(drawn[i] != 0);
+    filled[(bucket[i] & mask) | (spare & ~mask)] = 1;
+  }
+  const std::size_t bins = std::size_t(std::count(filled_.begin(), filled_.end() - 1, std::uint8_t(1)));
   return kld_particles(bins, epsilon, z, low, high);
 }
 

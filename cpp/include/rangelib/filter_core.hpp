@@ -186,6 +186,7 @@ class FilterCore {
   std::vector<double> log_likelihoods_, block_sums_, mass_;
   std::vector<std::uint32_t> indices_, counts_, drawn_, members_, member_start_, extra_;
   std::vector<double> member_weights_;
+  std::vector<std::uint8_t> filled_;  // the buckets a KLD draw fills
   Clusters clusters_;
   DrawScratch scratch_;
 };
