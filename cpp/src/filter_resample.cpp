@@ -209,7 +209,7 @@ UpdateResult FilterCore::update(const ResamplePlan& plan, int threads) {
   // The clusters a count or the kept modes need depend on the particles alone. On two threads
   // they are found on one while the other weighs and draws the count's sample: split in two,
   // each of these short passes gained little (a 10,000-particle update took as long on two
-  // threads as on one). On more threads the passes split further, and stay in turn.
+  // threads as on one). With more threads each pass splits further, and they run in turn.
   const bool clusters = plan.threshold > 0 && (counted || plan.kept.modes > 0);
   if (clusters && thread_count(threads, n_) == 2 && threads_for(n_, 2) == 2) {
     parallel_for(2, 2, [&](std::size_t begin, std::size_t end) {

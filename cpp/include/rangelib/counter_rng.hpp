@@ -72,14 +72,15 @@ inline double log_unit(double u) {
 }
 
 #if defined(__AVX2__)
-/// Blocks first + i, ..., first + i + L - 1 of philox4x32 into words[j][i...], in the L 64-bit
-/// lanes of V (L = 4 in __m256i, 8 in __m512i). A 32 x 32 -> 64-bit multiply is one instruction
-/// here (vpmuludq, of each lane's low half) where the compiler's vectorized loop widens and
-/// multiplies in 64 bits. The lanes keep their high halves unmasked: every operation's low half
-/// depends only on low halves, and a product is exact.
-template <class V, int L, class Ops>
+/// Blocks first + i, ..., first + i + Ops::kLanes - 1 of philox4x32 into words[j][i...], in the
+/// 64-bit lanes of an Ops::V. A 32 x 32 -> 64-bit multiply is one instruction here (vpmuludq, of
+/// each lane's low half) where the compiler's vectorized loop widened the words and multiplied
+/// in 64 bits. The lanes keep their high halves unmasked: every operation's low half depends
+/// only on low halves, and a product is exact.
+template <class Ops>
 inline void philox4x32_lanes(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
                              std::uint32_t* const words[4], std::size_t i) {
+  using V = typename Ops::V;
   V c0 = Ops::add(Ops::set1(first + i), Ops::lane_index());
   V c1 = Ops::srl32(c0);
   V c2 = Ops::set1(stream), c3 = Ops::set1(stream >> 32);
@@ -99,36 +100,34 @@ inline void philox4x32_lanes(std::uint64_t seed, std::uint64_t stream, std::uint
   Ops::store_low_halves(words[2] + i, c2);
   Ops::store_low_halves(words[3] + i, c3);
 }
-
-struct PhiloxAvx2 {
-  static __m256i set1(std::uint64_t v) { return _mm256_set1_epi64x(std::int64_t(v)); }
-  static __m256i lane_index() { return _mm256_setr_epi64x(0, 1, 2, 3); }
-  static __m256i add(__m256i a, __m256i b) { return _mm256_add_epi64(a, b); }
-  static __m256i srl32(__m256i a) { return _mm256_srli_epi64(a, 32); }
-  static __m256i mul32(__m256i a, __m256i b) { return _mm256_mul_epu32(a, b); }
-  static __m256i xor3(__m256i a, __m256i b, __m256i c) {
-    return _mm256_xor_si256(_mm256_xor_si256(a, b), c);
-  }
-  static void store_low_halves(std::uint32_t* out, __m256i a) {
-    const __m256i packed = _mm256_permutevar8x32_epi32(a, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm256_castsi256_si128(packed));
-  }
-};
 #endif
 
 #if defined(__AVX512F__)
-struct PhiloxAvx512 {
-  static __m512i set1(std::uint64_t v) { return _mm512_set1_epi64(std::int64_t(v)); }
-  static __m512i lane_index() { return _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7); }
-  static __m512i add(__m512i a, __m512i b) { return _mm512_add_epi64(a, b); }
+struct PhiloxLanes {  // eight blocks in an AVX-512 register
+  using V = __m512i;
+  static constexpr std::size_t kLanes = 8;
+  static V set1(std::uint64_t v) { return _mm512_set1_epi64(std::int64_t(v)); }
+  static V lane_index() { return _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7); }
+  static V add(V a, V b) { return _mm512_add_epi64(a, b); }
   // The zero-masked forms: GCC 12 warns of the plain ones' undefined pass-through operand.
-  static __m512i srl32(__m512i a) { return _mm512_maskz_srli_epi64(0xFF, a, 32); }
-  static __m512i mul32(__m512i a, __m512i b) { return _mm512_maskz_mul_epu32(0xFF, a, b); }
-  static __m512i xor3(__m512i a, __m512i b, __m512i c) {
-    return _mm512_ternarylogic_epi64(a, b, c, 0x96);
-  }
-  static void store_low_halves(std::uint32_t* out, __m512i a) {
-    _mm512_mask_cvtepi64_storeu_epi32(out, 0xFF, a);
+  static V srl32(V a) { return _mm512_maskz_srli_epi64(0xFF, a, 32); }
+  static V mul32(V a, V b) { return _mm512_maskz_mul_epu32(0xFF, a, b); }
+  static V xor3(V a, V b, V c) { return _mm512_ternarylogic_epi64(a, b, c, 0x96); }
+  static void store_low_halves(std::uint32_t* out, V a) { _mm512_mask_cvtepi64_storeu_epi32(out, 0xFF, a); }
+};
+#elif defined(__AVX2__)
+struct PhiloxLanes {  // four blocks in an AVX2 register
+  using V = __m256i;
+  static constexpr std::size_t kLanes = 4;
+  static V set1(std::uint64_t v) { return _mm256_set1_epi64x(std::int64_t(v)); }
+  static V lane_index() { return _mm256_setr_epi64x(0, 1, 2, 3); }
+  static V add(V a, V b) { return _mm256_add_epi64(a, b); }
+  static V srl32(V a) { return _mm256_srli_epi64(a, 32); }
+  static V mul32(V a, V b) { return _mm256_mul_epu32(a, b); }
+  static V xor3(V a, V b, V c) { return _mm256_xor_si256(_mm256_xor_si256(a, b), c); }
+  static void store_low_halves(std::uint32_t* out, V a) {
+    const V packed = _mm256_permutevar8x32_epi32(a, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm256_castsi256_si128(packed));
   }
 };
 #endif
@@ -139,10 +138,9 @@ struct PhiloxAvx512 {
 inline void philox4x32_batch(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
                              std::size_t m, std::uint32_t* const words[4]) {
   std::size_t i = 0;
-#if defined(__AVX512F__)
-  for (; i + 8 <= m; i += 8) philox4x32_lanes<__m512i, 8, PhiloxAvx512>(seed, stream, first, words, i);
-#elif defined(__AVX2__)
-  for (; i + 4 <= m; i += 4) philox4x32_lanes<__m256i, 4, PhiloxAvx2>(seed, stream, first, words, i);
+#if defined(__AVX2__)
+  for (; i + PhiloxLanes::kLanes <= m; i += PhiloxLanes::kLanes)
+    philox4x32_lanes<PhiloxLanes>(seed, stream, first, words, i);
 #endif
   for (; i < m; ++i) {
     const auto w = philox4x32(seed, stream, first + i);
