@@ -148,10 +148,11 @@ GiantLUT GiantLUT::load(const std::string& path, std::shared_ptr<const Occupancy
     const StructureParams p = in.params();
     if (p.flags != 0) throw std::invalid_argument("unknown flags in its header");
     GiantLUT lut(std::move(grid), p.max_range, p.theta_bins, max_bytes, false);  // the budget
-    const std::vector<std::uint16_t> table = in.read<std::uint16_t>();
-    if (table.size() != std::size_t(lut.grid().height()) * lut.grid().width() * p.theta_bins)
+    // Read straight into the table's huge pages: through a plain vector and a copy it took
+    // twice the memory and a page fault per 4 KiB (half of `localizer run`'s on robotdata1).
+    lut.table_ = in.read<std::uint16_t, Table::allocator_type>();
+    if (lut.table_.size() != std::size_t(lut.grid().height()) * lut.grid().width() * p.theta_bins)
       throw std::invalid_argument("its table does not fit the grid");
-    lut.table_.assign(table.begin(), table.end());
     return lut;
   });
 }

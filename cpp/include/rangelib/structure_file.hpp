@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <fstream>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -73,12 +74,12 @@ class StructureReader {
       throw std::invalid_argument(name(e.what()));
     }
   }
-  template <class T>
-  std::vector<T> read() {
+  template <class T, class Allocator = std::allocator<T>>
+  std::vector<T, Allocator> read() {
     std::uint64_t n = 0;
     raw(&n, sizeof n);
     if (n > remaining_ / sizeof(T)) throw std::invalid_argument(path_ + " is truncated");
-    std::vector<T> a(n);
+    std::vector<T, Allocator> a(n);
     raw(a.data(), n * sizeof(T));
     return a;
   }
