@@ -132,9 +132,41 @@ struct PhiloxLanes {  // four blocks in an AVX2 register
 };
 #endif
 
+/// Blocks first + i for i in [begin, m) of philox4x32 into words[j][i], round by round over
+/// arrays of counters: a loop the compiler vectorizes in any build (SSE2 too), and the tail of
+/// the lanes below.
+inline void philox4x32_rounds(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
+                              std::size_t begin, std::size_t m, std::uint32_t* const words[4]) {
+  std::uint32_t* __restrict c0 = words[0];
+  std::uint32_t* __restrict c1 = words[1];
+  std::uint32_t* __restrict c2 = words[2];
+  std::uint32_t* __restrict c3 = words[3];
+  for (std::size_t i = begin; i < m; ++i) {
+    c0[i] = std::uint32_t(first + i);
+    c1[i] = std::uint32_t((first + i) >> 32);
+    c2[i] = std::uint32_t(stream);
+    c3[i] = std::uint32_t(stream >> 32);
+  }
+  std::uint32_t k0 = std::uint32_t(seed), k1 = std::uint32_t(seed >> 32);
+  for (int round = 0; round < 10; ++round) {
+    for (std::size_t i = begin; i < m; ++i) {
+      const std::uint64_t p0 = std::uint64_t(0xD2511F53u) * c0[i];
+      const std::uint64_t p1 = std::uint64_t(0xCD9E8D57u) * c2[i];
+      const std::uint32_t n0 = std::uint32_t(p1 >> 32) ^ c1[i] ^ k0;
+      const std::uint32_t n2 = std::uint32_t(p0 >> 32) ^ c3[i] ^ k1;
+      c1[i] = std::uint32_t(p1);
+      c3[i] = std::uint32_t(p0);
+      c0[i] = n0;
+      c2[i] = n2;
+    }
+    k0 += 0x9E3779B9u;
+    k1 += 0xBB67AE85u;
+  }
+}
+
 /// The blocks (seed, stream, first + i) of philox4x32 for i < m, word j of block i into
-/// words[j][i]: the same bits, several blocks at once in vector lanes where the build has
-/// them (AVX-512 or AVX2), the rest one at a time.
+/// words[j][i]: the same bits, in vector lanes where the build has them (AVX-512 or AVX2),
+/// the rest (all of them in a build without) round by round over arrays.
 inline void philox4x32_batch(std::uint64_t seed, std::uint64_t stream, std::uint64_t first,
                              std::size_t m, std::uint32_t* const words[4]) {
   std::size_t i = 0;
@@ -142,10 +174,7 @@ inline void philox4x32_batch(std::uint64_t seed, std::uint64_t stream, std::uint
   for (; i + PhiloxLanes::kLanes <= m; i += PhiloxLanes::kLanes)
     philox4x32_lanes<PhiloxLanes>(seed, stream, first, words, i);
 #endif
-  for (; i < m; ++i) {
-    const auto w = philox4x32(seed, stream, first + i);
-    for (int j = 0; j < 4; ++j) words[j][i] = w[std::size_t(j)];
-  }
+  philox4x32_rounds(seed, stream, first, i, m, words);
 }
 
 /// Most blocks box_muller_batch takes at once.
